@@ -1,0 +1,147 @@
+"""The `taichi-sph` command line (CONTRACT.md): parsing, dispatch, and exit codes.
+
+Commands are thin: each parses its flags, loads the config and hands over to its module.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from .errors import Diverged, UserError
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_CONFIG = "configs/dam_break_2d.toml"
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is the one `error:` line of CONTRACT.md (exit 2)."""
+
+    def error(self, message):
+        raise UserError(f"{message} (see `{self.prog} --help`)", source=self.prog)
+
+
+def find_config(path: str | None) -> str:
+    """A config path as given, or else relative to the repository (so the default works anywhere)."""
+    path = path or DEFAULT_CONFIG
+    if not os.path.exists(path) and not os.path.isabs(path) and (REPO_ROOT / path).exists():
+        return str(REPO_ROOT / path)
+    return path
+
+
+def _add_set(p):
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config key with a TOML value, e.g. --set fluid.viscosity=0.2")
+
+
+def _add_arch(p):
+    from .params import ARCHS
+
+    p.add_argument("--arch", choices=ARCHS, help="Taichi backend (default: simulation.arch, else cpu)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="taichi-sph", description="Particle-based fluids (SPH) in Taichi: a live "
+                     "window, headless runs to PNG/MP4, sweeps and benchmarks.")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
+
+    p = sub.add_parser("run", help="run one scene headless and write its outputs")
+    p.add_argument("config", help="scene TOML file")
+    p.add_argument("--out", help="output folder (default: output/<config name>/)")
+    p.add_argument("--steps", type=int, help="time steps to take (overrides simulation.steps/duration)")
+    _add_set(p)
+    _add_arch(p)
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+
+    p = sub.add_parser("check", help="validate a config and print it fully resolved as TOML")
+    p.add_argument("config", help="scene TOML file")
+    _add_set(p)
+
+    p = sub.add_parser("bench", help="time solver steps (JIT and warm-up excluded, rendering off)")
+    p.add_argument("config", nargs="?", help=f"scene TOML file (default: {DEFAULT_CONFIG})")
+    p.add_argument("--steps", type=int, default=200, help="timed steps (default 200)")
+    p.add_argument("--warmup", type=int, default=20, help="untimed steps first (default 20)")
+    _add_set(p)
+    _add_arch(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--profile", action="store_true", help="print Taichi's kernel profile too")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        args = build_parser().parse_args(argv)
+        return dispatch(args)
+    except UserError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return e.exit_code
+    except Diverged as e:
+        print(f"error: {e}", file=sys.stderr)
+        return e.exit_code
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+def _positive(value, flag: str):
+    if value is not None and value < 1:
+        raise UserError(f"expected a positive integer, got {value}", source=flag)
+
+
+def _load(args):
+    from . import config
+
+    overrides = list(args.overrides)
+    if getattr(args, "steps", None) is not None and args.command == "run":
+        _positive(args.steps, "--steps")
+        overrides.append(f"simulation.steps={args.steps}")
+    cfg_path = find_config(args.config)
+    raw = config.read_toml(cfg_path)
+    for text in overrides:
+        key, value = config.parse_override(text)
+        config.apply_override(raw, key, value)
+    if args.command == "run" and args.steps is not None:
+        raw.get("simulation", {}).pop("duration", None)  # --steps replaces the duration
+    return config.resolve(raw, source=cfg_path)
+
+
+def _arch(args, cfg) -> str:
+    return getattr(args, "arch", None) or cfg["simulation"]["arch"]
+
+
+def dispatch(args) -> int:
+    if args.command is None:
+        return default_demo()
+    if args.command == "check":
+        cfg = _load(args)
+        sys.stdout.write(cfg.to_toml())
+        return 0
+    if args.command == "bench":
+        from .bench import bench
+
+        _positive(args.steps, "--steps")
+        cfg = _load(args)
+        return bench(cfg, arch=_arch(args, cfg), steps=args.steps, warmup=max(args.warmup, 1),
+                     as_json=args.json, profile=args.profile)
+    if args.command == "run":
+        from .runner import run
+
+        cfg = _load(args)
+        out = args.out or os.path.join("output", cfg.name)
+        return run(cfg, out, arch=_arch(args, cfg), quiet=args.quiet)
+    raise UserError(f"unknown command {args.command!r}")
+
+
+def default_demo() -> int:
+    """No arguments: the live window where there is a display, else a headless MP4 (CONTRACT.md)."""
+    from . import config
+    from .runner import run
+
+    cfg = config.load(find_config(DEFAULT_CONFIG))
+    out = "media/demo"
+    status = run(cfg, out, arch=cfg["simulation"]["arch"], quiet=False)
+    if status == 0:
+        print(f"the demo video is {os.path.join(out, 'video.mp4')}")
+    return status

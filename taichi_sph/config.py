@@ -1,0 +1,333 @@
+"""Scenes as TOML: loading, `--set` overrides, validation, derived defaults, and the resolved dump.
+
+Every check here reports one UserError naming the file, the key and what was expected; params.py
+declares what each key may hold.
+"""
+from __future__ import annotations
+
+import difflib
+import math
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import defaults
+from .errors import UserError
+from .params import BY_KEY, DERIVED, SECTIONS, TABLE_ARRAYS, Param, section_params
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+# Rough device memory per particle (fields of the core, a solver and the grid) and per grid cell,
+# used to refuse scenes that cannot fit before Taichi fails to allocate them.
+BYTES_PER_PARTICLE = 400
+BYTES_PER_CELL = 8
+
+
+@dataclass
+class Config:
+    """A resolved scene: every key present, derived values filled in."""
+
+    values: dict
+    source: str = "<config>"
+    derived: set = field(default_factory=set)  # keys whose values were derived
+
+    def __getitem__(self, section):
+        return self.values[section]
+
+    @property
+    def name(self) -> str:
+        return Path(self.source).stem if self.source.endswith(".toml") else "scene"
+
+    @property
+    def dim(self) -> int:
+        return self.values["simulation"]["dim"]
+
+    def get(self, key: str):
+        section, name = key.split(".", 1)
+        return self.values[section][name]
+
+    def to_toml(self) -> str:
+        return dump_toml(self.values, self.derived)
+
+
+# --- reading --------------------------------------------------------------------------------------
+def read_toml(path: str | os.PathLike) -> dict:
+    path = str(path)
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise UserError("no such file", source=path) from None
+    except IsADirectoryError:
+        raise UserError("is a directory, expected a TOML file", source=path) from None
+    except PermissionError:
+        raise UserError("cannot read the file (permission denied)", source=path) from None
+    except UnicodeDecodeError:
+        raise UserError("is not UTF-8 text, expected a TOML file", source=path) from None
+    except tomllib.TOMLDecodeError as e:
+        raise UserError(f"invalid TOML: {e}", source=path) from None
+
+
+def parse_override(text: str, source: str = "--set") -> tuple[str, object]:
+    """'fluid.viscosity=0.2' -> ('fluid.viscosity', 0.2). Values are TOML; a bare word is a string."""
+    if "=" not in text:
+        raise UserError(f"expected KEY=VALUE, got {text!r}", source=source)
+    key, raw = (s.strip() for s in text.split("=", 1))
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        if raw and all(ch.isalnum() or ch in "_-" for ch in raw):
+            value = raw
+        else:
+            raise UserError(f"cannot parse {raw!r} as a TOML value", source=source, key=key) from None
+    return key, value
+
+
+def apply_override(raw: dict, key: str, value, source: str = "--set") -> None:
+    """Write one dotted key into the raw TOML tree: 'fluid.viscosity' or 'block.0.lower'."""
+    parts = key.split(".")
+    if len(parts) == 3 and parts[0] in TABLE_ARRAYS and parts[1].isdigit():
+        tables = raw.setdefault(parts[0], [])
+        index = int(parts[1])
+        if index >= len(tables):
+            raise UserError(f"there are {len(tables)} [[{parts[0]}]] tables, no index {index}",
+                            source=source, key=key)
+        _check_known(f"{parts[0]}.{parts[2]}", source, shown=key)
+        tables[index][parts[2]] = value
+        return
+    if len(parts) != 2:
+        raise UserError("expected a key of the form section.name (or block.N.name)", source=source,
+                        key=key)
+    _check_known(key, source)
+    raw.setdefault(parts[0], {})
+    if not isinstance(raw[parts[0]], dict):
+        raise UserError("expected a table", source=source, key=parts[0])
+    raw[parts[0]][parts[1]] = value
+
+
+def _check_known(key: str, source: str, shown: str | None = None) -> None:
+    if key not in BY_KEY:
+        raise UserError(f"unknown key{_suggest(key, BY_KEY)}", source=source, key=shown or key)
+
+
+def _suggest(name: str, candidates) -> str:
+    match = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
+    return f" (did you mean {match[0]!r}?)" if match else ""
+
+
+# --- validation -----------------------------------------------------------------------------------
+def check_value(p: Param, value, dim: int, source: str, shown_key: str | None = None):
+    """The value converted to its declared type, or a UserError saying what was expected."""
+    key = shown_key or p.key
+
+    def bad():
+        return UserError(f"expected {p.expectation()}, got {_show(value)}", source=source, key=key)
+
+    if p.kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise bad()
+    elif p.kind == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise bad()
+        value = float(value)
+    elif p.kind == "bool":
+        if not isinstance(value, bool):
+            raise bad()
+    elif p.kind == "string":
+        if not isinstance(value, str):
+            raise bad()
+    elif p.kind == "choice":
+        if isinstance(value, bool) or value not in p.choices or type(value) is not type(p.choices[0]):
+            raise bad()
+    elif p.kind == "vector":
+        length = dim if p.length == "dim" else p.length
+        if (not isinstance(value, list) or len(value) != length
+                or any(isinstance(a, bool) or not isinstance(a, (int, float)) or not math.isfinite(a)
+                       for a in value)):
+            raise UserError(f"expected a list of {length} numbers (simulation.dim = {dim}), "
+                            f"got {_show(value)}", source=source, key=key)
+        return [float(a) for a in value]
+    if p.kind in ("int", "float"):
+        if p.lo is not None and (value < p.lo or (p.lo_open and value == p.lo)):
+            raise bad()
+        if p.hi is not None and (value > p.hi or (p.hi_open and value == p.hi)):
+            raise bad()
+    return value
+
+
+def _show(value) -> str:
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, dict):
+        return "a table"
+    return repr(value)
+
+
+def resolve(raw: dict, source: str = "<config>") -> Config:
+    """Validate a raw TOML tree and fill in every default: the one path from text to a scene."""
+    for name, value in raw.items():
+        if name in SECTIONS:
+            if not isinstance(value, dict):
+                raise UserError(f"expected a table [{name}], got {_show(value)}", source=source, key=name)
+        elif name in TABLE_ARRAYS:
+            if not isinstance(value, list) or not all(isinstance(t, dict) for t in value):
+                raise UserError(f"expected an array of tables [[{name}]]", source=source, key=name)
+        else:
+            known = list(SECTIONS) + list(TABLE_ARRAYS)
+            raise UserError(f"unknown section{_suggest(name, known)}", source=source, key=name)
+        tables = value if name in TABLE_ARRAYS else [value]
+        for table in tables:
+            for key in table:
+                _check_known(f"{name}.{key}", source)
+
+    given = {f"{s}.{k}" for s in SECTIONS for k in raw.get(s, {})}
+    sim_raw = raw.get("simulation", {})
+    dim = check_value(BY_KEY["simulation.dim"], sim_raw.get("dim", 2), 2, source)
+    values: dict = {}
+    missing: set = set()
+    for section in SECTIONS:
+        values[section] = {}
+        for p in section_params(section):
+            if p.key in given:
+                values[section][p.name] = check_value(p, raw[section][p.name], dim, source)
+            elif p.default == DERIVED:
+                missing.add(p.key)
+            else:
+                values[section][p.name] = p.default_for(dim)
+    for array in TABLE_ARRAYS:
+        values[array] = []
+        for i, table in enumerate(raw.get(array, [])):
+            resolved = {}
+            for p in section_params(array):
+                shown = f"{array}.{i}.{p.name}"
+                if p.name in table:
+                    resolved[p.name] = check_value(p, table[p.name], dim, source, shown)
+                elif p.required:
+                    raise UserError(f"missing, expected {p.expectation()}", source=source, key=shown)
+                else:
+                    resolved[p.name] = p.default_for(dim)
+            values[array].append(resolved)
+
+    _check_scene(values, source)
+    _derive(values, missing, given, source)
+    _check_stability(values, source)
+    return Config(values=values, source=source, derived=missing)
+
+
+def _check_scene(values: dict, source: str) -> None:
+    dom = values["domain"]
+    lower, upper = dom["lower"], dom["upper"]
+    if any(lo >= hi for lo, hi in zip(lower, upper)):
+        raise UserError(f"expected domain.upper > domain.lower on every axis, got lower {lower}, "
+                        f"upper {upper}", source=source, key="domain.upper")
+    blocks = values["block"]
+    if not blocks:
+        raise UserError("the scene has no fluid: expected at least one [[block]] with lower and upper",
+                        source=source, key="block")
+    from .scene import lattice_counts
+
+    spacing = values["fluid"]["spacing"]
+    total = 0
+    for i, b in enumerate(blocks):
+        if any(lo >= hi for lo, hi in zip(b["lower"], b["upper"])):
+            raise UserError(f"expected upper > lower on every axis, got lower {b['lower']}, upper "
+                            f"{b['upper']}", source=source, key=f"block.{i}.upper")
+        for name, corner in (("lower", b["lower"]), ("upper", b["upper"])):
+            if any(c < lo or c > hi for c, lo, hi in zip(corner, lower, upper)):
+                raise UserError(f"{corner} is outside the domain {lower} .. {upper}: the block must lie "
+                                f"inside the container walls", source=source, key=f"block.{i}.{name}")
+        total += math.prod(lattice_counts(b["lower"], b["upper"], spacing))
+    if total == 0:
+        raise UserError(f"the blocks hold no particles at fluid.spacing = {spacing}: expected blocks at "
+                        f"least one spacing wide", source=source, key="fluid.spacing")
+    h = values["fluid"].get("smoothing_radius", defaults.derive_smoothing_radius(spacing))
+    cells = math.prod(max(1, math.ceil((hi - lo) / h)) for lo, hi in zip(lower, upper))
+    need = total * BYTES_PER_PARTICLE + cells * BYTES_PER_CELL
+    avail = _memory_bytes()
+    if avail and need > 0.8 * avail:
+        raise UserError(f"{total:,} particles and {cells:,} grid cells need about {need / 2**30:.1f} GiB, "
+                        f"more than this machine's {avail / 2**30:.1f} GiB: expected a larger spacing or "
+                        f"a smaller domain", source=source, key="fluid.spacing")
+
+
+def _memory_bytes() -> int:
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # pragma: no cover (not POSIX)
+        return 0
+
+
+def _derive(values: dict, missing: set, given: set, source: str) -> None:
+    fluid, sim = values["fluid"], values["simulation"]
+    if "fluid.smoothing_radius" in missing:
+        fluid["smoothing_radius"] = defaults.derive_smoothing_radius(fluid["spacing"])
+    if fluid["smoothing_radius"] <= fluid["spacing"]:
+        raise UserError(f"expected a support radius larger than fluid.spacing = {fluid['spacing']}, got "
+                        f"{fluid['smoothing_radius']}", source=source, key="fluid.smoothing_radius")
+    defaults.DERIVE[sim["solver"]](values, missing)
+    if "simulation.steps" in missing:
+        sim["steps"] = max(1, math.ceil(sim["duration"] / sim["dt"] - 1e-9))
+    elif "simulation.duration" in given:
+        raise UserError("expected simulation.duration or simulation.steps, not both", source=source,
+                        key="simulation.steps")
+    else:
+        sim["duration"] = defaults.round_sig(sim["steps"] * sim["dt"], 6)
+        missing.add("simulation.duration")
+        missing.discard("simulation.steps")
+
+
+def _check_stability(values: dict, source: str) -> None:
+    solver = values["simulation"]["solver"]
+    bound, how = defaults.STABILITY_BOUND[solver](values)
+    dt = values["simulation"]["dt"]
+    if dt > bound:
+        raise UserError(f"{dt:.4g} s is above the stability bound {bound:.4g} s of {solver} ({how}): "
+                        f"expected a smaller time step (or leave it out to derive one)", source=source,
+                        key="simulation.dt")
+
+
+def load(path: str | os.PathLike, overrides: list[str] = ()) -> Config:
+    """A config file plus `--set` overrides, resolved."""
+    raw = read_toml(path)
+    for text in overrides:
+        key, value = parse_override(text)
+        apply_override(raw, key, value)
+    return resolve(raw, source=str(path))
+
+
+# --- writing --------------------------------------------------------------------------------------
+def toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, list):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {type(value).__name__} as TOML")
+
+
+def dump_toml(values: dict, derived: set = frozenset()) -> str:
+    """The resolved config as TOML, in the order of params.py; derived values are marked."""
+    lines = []
+    for section in SECTIONS:
+        lines.append(f"[{section}]")
+        for p in section_params(section):
+            if p.name in values[section]:
+                note = "  # derived" if p.key in derived else ""
+                lines.append(f"{p.name} = {toml_value(values[section][p.name])}{note}")
+        lines.append("")
+    for array in TABLE_ARRAYS:
+        for table in values[array]:
+            lines.append(f"[[{array}]]")
+            for p in section_params(array):
+                lines.append(f"{p.name} = {toml_value(table[p.name])}")
+            lines.append("")
+    return "\n".join(lines)

@@ -1,0 +1,187 @@
+"""Every config key, declared once: type, default, unit, allowed range, one line of help.
+
+This table drives TOML validation and `--set` (config.py), `taichi-sph check`, the config table in
+the README (`python -m taichi_sph.params` prints it; a test fails when the README is stale) and the
+sliders of the live window (`live` keys).
+
+A default of DERIVED is computed from the scene when a config leaves the key out (config.py).
+A callable default is a function of the dimension (vectors whose length is `simulation.dim`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+DERIVED = "derived"
+
+
+@dataclass(frozen=True)
+class Param:
+    key: str  # "section.name"; for arrays of tables, "block.name"
+    kind: str  # "int" | "float" | "bool" | "choice" | "vector" | "string"
+    default: object
+    help: str
+    unit: str = ""
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False  # lo itself is not allowed
+    hi_open: bool = False
+    choices: tuple = ()
+    length: int | str | None = None  # for vectors: a number or "dim"
+    live: bool = False  # may change while a scene runs (a slider in the window)
+    slider: tuple | None = None  # (lo, hi) for the window; None: a tenth to ten times the value
+    required: bool = False
+
+    @property
+    def section(self) -> str:
+        return self.key.split(".", 1)[0]
+
+    @property
+    def name(self) -> str:
+        return self.key.split(".", 1)[1]
+
+    def default_for(self, dim: int):
+        return self.default(dim) if callable(self.default) else self.default
+
+    def expectation(self) -> str:
+        """What a valid value looks like, in words (for errors and the README)."""
+        if self.kind == "choice":
+            return "one of " + ", ".join(_fmt(c) for c in self.choices)
+        noun = {
+            "int": "an integer",
+            "float": "a number",
+            "bool": "true or false",
+            "string": "a string",
+            "vector": "a list of numbers",
+        }[self.kind]
+        if self.kind == "vector":
+            noun = f"a list of {'`simulation.dim`' if self.length == 'dim' else self.length} numbers"
+        bounds = self.range_text()
+        return f"{noun} {bounds}".strip()
+
+    def range_text(self) -> str:
+        parts = []
+        if self.lo is not None:
+            parts.append((">" if self.lo_open else "≥") + " " + _fmt(self.lo))
+        if self.hi is not None:
+            parts.append(("<" if self.hi_open else "≤") + " " + _fmt(self.hi))
+        return " and ".join(parts)
+
+
+def _fmt(value) -> str:
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float) and value.is_integer() and abs(value) < 1e15:
+        return str(int(value))
+    return str(value)
+
+
+def _zeros(dim: int) -> list:
+    return [0.0] * dim
+
+
+def _gravity(dim: int) -> list:
+    return [0.0, -9.81] if dim == 2 else [0.0, -9.81, 0.0]
+
+
+def _ones(dim: int) -> list:
+    return [1.0] * dim
+
+
+ARCHS = ("cpu", "gpu", "cuda", "vulkan", "metal")
+SOLVER_NAMES = ("muller03",)
+COLOR_FIELDS = ("speed", "density", "pressure", "none")
+
+P = Param
+PARAMS: list[Param] = [
+    # --- simulation -------------------------------------------------------------------------
+    P("simulation.dim", "choice", 2, "spatial dimension", choices=(2, 3)),
+    P("simulation.solver", "choice", "muller03", "the SPH method", choices=SOLVER_NAMES),
+    P("simulation.dt", "float", DERIVED, "time step; derived: 0.4 of the stability bound", "s",
+      lo=0.0, lo_open=True, live=True),
+    P("simulation.duration", "float", 2.0, "simulated time that `run` covers", "s",
+      lo=0.0, lo_open=True),
+    P("simulation.steps", "int", DERIVED, "time steps that `run` takes; derived: duration / dt",
+      lo=1),
+    P("simulation.gravity", "vector", _gravity, "gravitational acceleration", "m/s²",
+      length="dim", live=True, slider=(-20.0, 20.0)),
+    P("simulation.arch", "choice", "cpu", "Taichi backend", choices=ARCHS),
+    # --- fluid ------------------------------------------------------------------------------
+    P("fluid.spacing", "float", 0.02, "initial particle spacing Δx", "m", lo=0.0, lo_open=True),
+    P("fluid.smoothing_radius", "float", DERIVED, "kernel support radius h; derived: 2 Δx", "m",
+      lo=0.0, lo_open=True),
+    P("fluid.rest_density", "float", 1000.0, "rest density ρ0", "kg/m³", lo=0.0, lo_open=True),
+    P("fluid.stiffness", "float", DERIVED,
+      "k in p = k(ρ − ρ0); derived: c² for a sound speed c = 10 × the largest free-fall speed",
+      "m²/s²", lo=0.0, lo_open=True, live=True),
+    P("fluid.viscosity", "float", DERIVED,
+      "dynamic viscosity μ; derived: an artificial viscosity μ = ρ0 · 0.05 h c / (2(dim+2))",
+      "Pa·s", lo=0.0, live=True),
+    P("fluid.clamp_pressure", "bool", True,
+      "clamp negative pressure to zero (avoids the tensile instability at free surfaces)"),
+    # --- domain -----------------------------------------------------------------------------
+    P("domain.lower", "vector", _zeros, "lower corner of the container box", "m", length="dim"),
+    P("domain.upper", "vector", _ones, "upper corner of the container box", "m", length="dim"),
+    # --- boundary ---------------------------------------------------------------------------
+    P("boundary.method", "choice", "reflect", "how the container walls act", choices=("reflect",)),
+    P("boundary.restitution", "float", 0.3,
+      "`reflect`: the fraction of normal velocity kept on a bounce", lo=0.0, hi=1.0, live=True,
+      slider=(0.0, 1.0)),
+    # --- [[block]] --------------------------------------------------------------------------
+    P("block.lower", "vector", None, "lower corner of a box of fluid", "m", length="dim",
+      required=True),
+    P("block.upper", "vector", None, "upper corner of a box of fluid", "m", length="dim",
+      required=True),
+    P("block.velocity", "vector", _zeros, "initial velocity of the box's particles", "m/s",
+      length="dim"),
+    # --- render -----------------------------------------------------------------------------
+    P("render.width", "int", 1280, "frame width", "px", lo=16, hi=8192),
+    P("render.height", "int", 720, "frame height", "px", lo=16, hi=8192),
+    P("render.fps", "float", 30.0, "output frames per simulated second", "1/s", lo=0.0,
+      lo_open=True, hi=1000.0),
+    P("render.color_by", "choice", "speed", "what the particle colour shows", choices=COLOR_FIELDS),
+    # --- output -----------------------------------------------------------------------------
+    P("output.video", "bool", True, "write video.mp4"),
+    P("output.frames", "bool", False, "write frames/frame_NNNNN.png"),
+    P("output.states", "bool", False, "write states/frame_NNNNN.npz"),
+]
+
+SECTIONS = ("simulation", "fluid", "domain", "boundary", "render", "output")
+TABLE_ARRAYS = ("block",)  # [[block]] etc.: arrays of tables
+
+BY_KEY: dict[str, Param] = {p.key: p for p in PARAMS}
+
+
+def section_params(section: str) -> list[Param]:
+    return [p for p in PARAMS if p.section == section]
+
+
+def markdown_table() -> str:
+    """The README's config table, generated from PARAMS."""
+    rows = ["| key | type | default | unit | allowed | meaning |", "| --- | --- | --- | --- | --- | --- |"]
+    for p in PARAMS:
+        key = f"`[[{p.section}]]` `{p.name}`" if p.section in TABLE_ARRAYS else f"`{p.key}`"
+        if p.required:
+            default = "required"
+        elif p.default == DERIVED:
+            default = "derived"
+        elif callable(p.default):
+            default = f"`{_fmt_value(p.default(2))}` (2D), `{_fmt_value(p.default(3))}` (3D)"
+        else:
+            default = f"`{_fmt_value(p.default)}`"
+        kind = p.kind if p.kind != "vector" else f"vector[{p.length}]"
+        allowed = p.range_text() if p.kind != "choice" else ", ".join(_fmt(c) for c in p.choices)
+        live = " (live)" if p.live else ""
+        rows.append(f"| {key} | {kind} | {default} | {p.unit} | {allowed} | {p.help}{live} |")
+    return "\n".join(rows)
+
+
+def _fmt_value(value) -> str:
+    if isinstance(value, list):
+        return "[" + ", ".join(_fmt(v) for v in value) + "]"
+    return _fmt(value)
+
+
+if __name__ == "__main__":
+    print(markdown_table())

@@ -1,0 +1,1 @@
+"""Rendering: GGUI (Vulkan) drawing shared with the live window, and offscreen frames for `run`."""

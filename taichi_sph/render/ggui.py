@@ -1,0 +1,171 @@
+"""Drawing a simulation with GGUI: shared by the offscreen renderer and the live window.
+
+2D: `canvas.circles`, the domain fitted into the frame with its aspect kept. 3D: `scene.particles`
+with a camera orbiting the container, a point light, and the container drawn as lines.
+Colour: speed, density or pressure through a colour map, with a range that follows the data.
+"""
+import math
+import os
+import tempfile
+
+import taichi as ti
+
+from . import colormap
+
+BACKGROUND = (0.06, 0.07, 0.10)
+BOX_COLOR = (0.55, 0.60, 0.70)
+FIELDS = ("speed", "density", "pressure", "none")
+
+
+def ensure_runtime_dir():
+    """GGUI (through Vulkan/X11 libraries) wants XDG_RUNTIME_DIR to be a writable folder."""
+    path = os.environ.get("XDG_RUNTIME_DIR")
+    if not path or not os.access(path, os.W_OK):
+        path = os.path.join(tempfile.gettempdir(), f"taichi-sph-runtime-{os.getuid()}")
+        os.makedirs(path, mode=0o700, exist_ok=True)
+        os.environ["XDG_RUNTIME_DIR"] = path
+
+
+class AutoRange:
+    """A colour range that grows at once with the data and shrinks slowly, so frames do not flicker."""
+
+    def __init__(self, decay: float = 0.97):
+        self.decay = decay
+        self.hi = 0.0
+
+    def update(self, value: float) -> float:
+        self.hi = max(value, self.decay * self.hi, 1e-12)
+        return self.hi
+
+
+@ti.data_oriented
+class ParticleView:
+    def __init__(self, sim, width: int, height: int, color_by: str = "speed"):
+        self.sim = sim
+        self.particles = sim.particles
+        self.dim = sim.dim
+        self.width, self.height = width, height
+        self.color_by = color_by
+        dom = sim.config["domain"]
+        self.lower = [float(a) for a in dom["lower"]]
+        self.upper = [float(a) for a in dom["upper"]]
+        self.rest_density = float(sim.config["fluid"]["rest_density"])
+        spacing = float(sim.config["fluid"]["spacing"])
+        cap = self.particles.capacity
+        self.color = ti.Vector.field(3, ti.f32, cap)
+        self.value_max = ti.field(ti.f32, ())
+        self.range = AutoRange()
+        if self.dim == 2:
+            # Pixels per metre, with a small margin around the box.
+            extent = [hi - lo for lo, hi in zip(self.lower, self.upper)]
+            self.scale = 0.96 * min(width / extent[0], height / extent[1])
+            self.offset = [0.5 * (width - self.scale * extent[0]), 0.5 * (height - self.scale * extent[1])]
+            self.pos = ti.Vector.field(2, ti.f32, cap)
+            # Circles slightly larger than half the spacing, so that resting fluid reads as a surface.
+            self.radius = 0.6 * spacing * self.scale / height
+        else:
+            self.radius = 0.5 * spacing
+            self.camera = ti.ui.Camera()
+            self.orbit(azimuth=-35.0, elevation=22.0)
+        self.box = ti.Vector.field(self.dim, ti.f32, 24 if self.dim == 3 else 8)
+        self.box.from_numpy(_box_edges(self.lower, self.upper, self.dim))
+        self.box_px = ti.Vector.field(2, ti.f32, 8)
+
+    # --- 3D camera -----------------------------------------------------------------------------
+    def orbit(self, azimuth: float, elevation: float, distance_scale: float = 1.0):
+        """Point the camera at the container's centre from the given angles (degrees)."""
+        centre = [0.5 * (lo + hi) for lo, hi in zip(self.lower, self.upper)]
+        diag = math.dist(self.lower, self.upper)
+        d = 1.25 * diag * distance_scale
+        az, el = math.radians(azimuth), math.radians(elevation)
+        eye = [centre[0] + d * math.cos(el) * math.sin(az), centre[1] + d * math.sin(el),
+               centre[2] + d * math.cos(el) * math.cos(az)]
+        self.camera.position(*eye)
+        self.camera.lookat(*centre)
+        self.camera.up(0.0, 1.0, 0.0)
+        self.camera.fov(40)
+
+    # --- colours -------------------------------------------------------------------------------
+    @ti.func
+    def _value(self, i, field: ti.template()):
+        v = 0.0
+        if ti.static(field == "speed"):
+            v = self.particles.v[i].norm()
+        elif ti.static(field == "density"):
+            v = ti.abs(self.particles.density[i] - self.rest_density)
+        elif ti.static(field == "pressure"):
+            v = ti.max(self.particles.pressure[i], 0.0)
+        return v
+
+    @ti.kernel
+    def _max_value(self, field: ti.template()):
+        self.value_max[None] = 0.0
+        for i in range(self.particles.n[None]):
+            ti.atomic_max(self.value_max[None], self._value(i, field))
+
+    @ti.kernel
+    def _fill(self, field: ti.template(), hi: ti.f32):
+        for i in range(self.particles.n[None]):
+            c = ti.Vector(colormap.WATER[1])
+            if ti.static(field == "density"):
+                # Signed: blue under-dense, white compressed.
+                rel = (self.particles.density[i] - self.rest_density) / hi
+                c = colormap.water(0.5 + 0.5 * rel)
+            elif ti.static(field != "none"):
+                c = colormap.water(self._value(i, field) / hi)
+            self.color[i] = c
+            if ti.static(self.dim == 2):
+                p = (self.particles.x[i] - ti.Vector(self.lower)) * self.scale + ti.Vector(self.offset)
+                self.pos[i] = p / ti.Vector([self.width, self.height])
+        if ti.static(self.dim == 2):
+            # canvas.circles draws every slot: park the unused ones (emitter reserve) off screen.
+            for i in range(self.particles.n[None], self.particles.capacity):
+                self.pos[i] = ti.Vector([-10.0, -10.0])
+
+    def update(self, color_by: str | None = None):
+        field = color_by or self.color_by
+        hi = 1.0
+        if field != "none":
+            self._max_value(field)
+            hi = self.range.update(float(self.value_max[None]))
+        self._fill(field, hi)
+
+    # --- drawing -------------------------------------------------------------------------------
+    def draw(self, window, color_by: str | None = None):
+        """Draw the current state into a GGUI window (offscreen or live)."""
+        self.update(color_by)
+        canvas = window.get_canvas()
+        canvas.set_background_color(BACKGROUND)
+        n = self.particles.count
+        if self.dim == 2:
+            self._box_to_canvas()
+            canvas.lines(self.box_px, width=1.5 / self.height, color=BOX_COLOR)
+            canvas.circles(self.pos, radius=self.radius, per_vertex_color=self.color)
+        else:
+            scene = window.get_scene()
+            scene.set_camera(self.camera)
+            scene.ambient_light((0.35, 0.35, 0.4))
+            eye = self.camera.curr_position
+            scene.point_light(pos=(eye[0], eye[1] + 2.0, eye[2]), color=(0.9, 0.9, 0.9))
+            scene.lines(self.box, width=1.5, color=BOX_COLOR)
+            scene.particles(self.particles.x, radius=self.radius, per_vertex_color=self.color,
+                            index_count=n)
+            canvas.scene(scene)
+
+    def _box_to_canvas(self):
+        pts = self.box.to_numpy()
+        px = (pts - self.lower) * self.scale + self.offset
+        self.box_px.from_numpy((px / [self.width, self.height]).astype("float32"))
+
+
+def _box_edges(lower, upper, dim):
+    """Line segments (pairs of points) along the container's edges."""
+    import numpy as np
+
+    corners = [[upper[a] if m >> a & 1 else lower[a] for a in range(dim)] for m in range(1 << dim)]
+    edges = []
+    for m in range(1 << dim):
+        for a in range(dim):
+            if not m >> a & 1:
+                edges += [corners[m], corners[m | 1 << a]]
+    return np.array(edges, dtype=np.float32)

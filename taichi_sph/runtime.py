@@ -1,0 +1,25 @@
+"""Starting Taichi on the requested backend, quietly, and saying so when it falls back."""
+import contextlib
+import sys
+
+import taichi as ti
+
+ARCHS = {"cpu": ti.cpu, "gpu": ti.gpu, "cuda": ti.cuda, "vulkan": ti.vulkan, "metal": ti.metal}
+_started: str | None = None
+
+
+def init(arch: str = "cpu", debug: bool = False) -> str:
+    """ti.init once per process; returns the backend actually in use ("cpu", "cuda", ...)."""
+    global _started
+    if _started is not None:
+        return _started
+    # Taichi prints "Starting on arch=..." to stdout, where our JSON and TOML go.
+    with contextlib.redirect_stdout(sys.stderr):
+        ti.init(arch=ARCHS[arch], debug=debug, log_level=ti.ERROR, enable_fallback=True,
+                default_fp=ti.f32)
+    actual = ti.lang.impl.current_cfg().arch.name
+    # Report backends by the names of CONTRACT.md's ARCH.
+    _started = "cpu" if actual in ("x64", "arm64") else actual
+    if arch != "cpu" and _started == "cpu":
+        print(f"warning: the {arch} backend is not available here; running on the CPU", file=sys.stderr)
+    return _started

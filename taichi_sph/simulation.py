@@ -1,0 +1,71 @@
+"""A scene, built from a resolved config: particles, grid, kernels, walls, solver and diagnostics."""
+import numpy as np
+
+from .boundary import ReflectWalls
+from .diagnostics import Diagnostics
+from .errors import Diverged
+from .grid import Grid
+from .kernels import SmoothingKernels
+from .particles import Particles
+from .scene import initial_particles
+from .solvers import SOLVERS
+
+
+class Simulation:
+    def __init__(self, config):
+        self.config = config
+        sim, fluid, dom = config["simulation"], config["fluid"], config["domain"]
+        self.dim = sim["dim"]
+        x0, v0 = initial_particles(config)
+        self.initial = (x0, v0)
+        h = fluid["smoothing_radius"]
+        self.particles = Particles(self.dim, len(x0))
+        self.kernels = SmoothingKernels(self.dim, h)
+        self.grid = Grid(self.particles, dom["lower"], dom["upper"], h)
+        self.walls = ReflectWalls(dom["lower"], dom["upper"], wall_margin(dom, fluid["spacing"]),
+                                  config["boundary"]["restitution"])
+        self.solver = SOLVERS[sim["solver"]](self.particles, self.grid, self.kernels, self.walls, config)
+        self.diagnostics = Diagnostics(self.particles, dom["lower"], dom["upper"],
+                                       fluid["rest_density"], self.solver.mass)
+        self.reset()
+
+    @property
+    def n(self) -> int:
+        return self.particles.count
+
+    def reset(self):
+        self.particles.set_state(*self.initial)
+        self.solver.refresh()
+        self.step_count = 0
+        self.time = 0.0
+
+    def advance(self, steps: int = 1):
+        dt = float(self.solver.dt[None])
+        for _ in range(steps):
+            self.solver.step()
+        self.step_count += steps
+        self.time += steps * dt
+
+    def stats(self) -> dict:
+        return self.diagnostics.compute()
+
+    def check(self, stats: dict | None = None) -> dict:
+        """Statistics now; raises Diverged if the state has blown up."""
+        stats = stats or self.stats()
+        if stats["problem"]:
+            raise Diverged(self.step_count, self.time, stats["problem"])
+        return stats
+
+    def state(self) -> dict:
+        """Host arrays in particle-id order, plus the time and step (the NPZ layout of CONTRACT.md)."""
+        out = self.particles.state()
+        out["time"] = np.float64(self.time)
+        out["step"] = np.int64(self.step_count)
+        return out
+
+
+def wall_margin(domain: dict, spacing: float) -> float:
+    """How far inside the box the walls keep particles: far enough that f32 round-off of a
+    coordinate near the box never lands outside it, small enough not to matter physically."""
+    extent = max(abs(a) for a in domain["lower"] + domain["upper"])
+    return max(1e-3 * spacing, 8 * np.finfo(np.float32).eps * extent)

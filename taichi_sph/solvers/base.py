@@ -1,0 +1,61 @@
+"""What every solver shares: the runtime parameters a GUI can change between steps."""
+import math
+
+import numpy as np
+import taichi as ti
+
+from ..kernels import coefficients
+
+
+def lattice_mass(rest_density: float, spacing: float, kernels) -> float:
+    """The particle mass that gives exactly ρ0 inside the initial lattice.
+
+    m = ρ0 Δx^dim would be the obvious choice, but the poly6 sum over a lattice is not its integral:
+    at h = 2Δx it overshoots by 1.5% (2D) and 1.0% (3D). With a sound speed ten times the free-fall
+    speed that overshoot is a pressure as large as the hydrostatic one at several fluid heights, and
+    the initial block would explode. Dividing by the lattice sum removes it.
+    """
+    dim, h = kernels.dim, kernels.h
+    reach = int(math.ceil(h / spacing))
+    offsets = np.arange(-reach, reach + 1) * spacing
+    grid = np.stack(np.meshgrid(*[offsets] * dim, indexing="ij"), -1).reshape(-1, dim)
+    r2 = (grid**2).sum(1)
+    w = coefficients(dim, h)["poly6"] * np.clip(h * h - r2, 0.0, None) ** 3
+    return rest_density / float(w.sum())
+
+
+@ti.data_oriented
+class Solver:
+    name = ""
+
+    def __init__(self, particles, grid, kernels, walls, config: dict):
+        self.particles = particles
+        self.grid = grid
+        self.kernels = kernels
+        self.walls = walls
+        self.dim = particles.dim
+        fluid, sim = config["fluid"], config["simulation"]
+        self.rest_density = float(fluid["rest_density"])
+        self.mass = lattice_mass(self.rest_density, float(fluid["spacing"]), kernels)
+        self.dt = ti.field(ti.f32, ())
+        self.gravity = ti.Vector.field(self.dim, ti.f32, ())
+        # Parameters that may change between steps, by their config key.
+        self.live = {"simulation.dt": self.dt, "simulation.gravity": self.gravity}
+        self.set("simulation.dt", sim["dt"])
+        self.set("simulation.gravity", sim["gravity"])
+
+    def set(self, key: str, value):
+        field = self.live[key]
+        field[None] = value if isinstance(value, (int, float)) else list(value)
+
+    def get(self, key: str):
+        value = self.live[key][None]
+        return float(value) if isinstance(value, float) else [float(a) for a in value]
+
+    def step(self):
+        """Advance one time step."""
+        raise NotImplementedError
+
+    def refresh(self):
+        """Recompute density and pressure for the current positions, without moving anything."""
+        raise NotImplementedError

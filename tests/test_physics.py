@@ -1,0 +1,118 @@
+"""What must hold for the muller03 solver: momentum, containment, hydrostatics, in 2D and 3D."""
+import math
+
+import numpy as np
+import pytest
+
+from taichi_sph.kernels import coefficients
+
+from scenes import scene, simulation
+
+
+def blob(dim):
+    """A disturbed blob in zero gravity, far from every wall."""
+    lo, hi = [0.4] * dim, [0.6] * dim
+    spacing = 0.01 if dim == 2 else 0.02
+    raw = scene(dim, [{"lower": lo, "upper": hi}], simulation__gravity=[0.0] * dim,
+                fluid__spacing=spacing, domain__upper=[1.0] * dim)
+    sim = simulation(raw)
+    rng = np.random.default_rng(dim)
+    x0, v0 = sim.initial
+    x0 = x0 + rng.uniform(-0.25, 0.25, x0.shape).astype(np.float32) * spacing
+    v0 = rng.normal(0.0, 0.5, v0.shape).astype(np.float32)
+    sim.initial = (x0, v0)
+    sim.reset()
+    return sim
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_momentum_is_conserved(dim):
+    # Newton's third law: the pair forces cancel, so with no gravity and no wall touched the total
+    # momentum stays what it was, up to float round-off.
+    sim = blob(dim)
+    m = sim.solver.mass
+    v0 = sim.initial[1].astype(np.float64)
+    p0 = m * v0.sum(0)
+    sim.advance(200)
+    state = sim.state()
+    v1 = state["v"].astype(np.float64)
+    x = state["x"]
+    assert x.min() > 0.05 and x.max() < 0.95, "the blob touched a wall: the test is void"
+    # Internal forces did act (a solver without forces would pass the momentum check trivially)...
+    impulse = m * np.abs(v1 - v0).sum()
+    assert impulse > 0.5 * m * np.abs(v0).sum()
+    # ...and they summed to nothing: the drift is a millionth of the impulse they exchanged.
+    drift = np.abs(m * v1.sum(0) - p0).max()
+    assert drift < 1e-6 * impulse, (drift, impulse)
+
+
+@pytest.mark.parametrize("dim,steps", [(2, 4000), (3, 1500)])
+def test_violent_splash_stays_in_the_box(dim, steps):
+    # A block thrown at a corner at 4 m/s, under gravity, for thousands of steps.
+    up = [1.0, 0.6, 0.5][:dim]
+    block = {"lower": [0.5 * u for u in up], "upper": [0.5 * u + 0.15 for u in up],
+             "velocity": [4.0, 3.0, -2.0][:dim]}
+    spacing = 0.006 if dim == 2 else 0.015
+    sim = simulation(scene(dim, [block], fluid__spacing=spacing, domain__upper=up,
+                           boundary__restitution=0.8))
+    lower, upper = np.array([0.0] * dim), np.array(up)
+    travelled = 0.0
+    start = sim.state()["x"]
+    for _ in range(steps // 100):
+        sim.advance(100)
+        sim.check()  # raises Diverged on a non-finite value or a particle outside
+        x = sim.state()["x"]
+        assert len(x) == len(start), "a particle was lost"
+        assert np.all(x >= lower) and np.all(x <= upper)
+        travelled = max(travelled, np.abs(x - start).max())
+    assert travelled > 0.3 * min(up), "the splash never happened"
+
+
+def gradient_factor(dim, spacing, h):
+    """κ: the seed's pressure force on a lattice is −κ ∇p (see test_hydrostatic_pressure)."""
+    reach = int(math.ceil(h / spacing))
+    offs = np.arange(-reach, reach + 1) * spacing
+    xj = np.stack(np.meshgrid(*[offs] * dim, indexing="ij"), -1).reshape(-1, dim)
+    r = np.linalg.norm(xj, axis=1)
+    keep = (r > 0) & (r < h)
+    xj, r = xj[keep], r[keep]
+    grad = (coefficients(dim, h)["spiky_grad"] * (h - r) ** 2 / r)[:, None] * (-xj)  # ∇_i W(x_i − x_j)
+    p = xj[:, 0]  # a unit pressure gradient along x, p_i = 0 at x_i = 0
+    return float((spacing**dim * (0.0 + p) / 2 * grad[:, 0]).sum())
+
+
+@pytest.mark.parametrize("dim,spacing,tank,settle", [(2, 0.01, 0.4, 2.0), (3, 0.0125, 0.2, 1.2)])
+def test_hydrostatic_pressure(dim, spacing, tank, settle):
+    # A tank at rest: p must grow linearly with depth, with the slope the seed's method predicts.
+    #
+    # The seed's symmetric force −Σ V_j (p_i + p_j)/2 ∇W_ij is −½∇p in the continuum (the average
+    # halves the gradient of Σ V_j p_j ∇W_ij), and on the h = 2Δx lattice the spiky gradient sum
+    # falls short by another 11% (2D) or 4% (3D). So at rest κ ∇p = ρ0 g with κ ≈ 0.44 (2D) / 0.48
+    # (3D): the seed's p = k(ρ − ρ0) is about 2.2× the physical ρ0 g d. The test checks κ·p against
+    # ρ0 g d within 6%: the settled particles are ~1% compressed and no longer on the ideal lattice
+    # on which κ is computed (measured: 3.5% in 2D, 0.5% in 3D).
+    h = 2 * spacing
+    up = [tank, 1.5 * tank, tank][:dim]
+    box = {"lower": [0.0] * dim, "upper": [tank] * dim}
+    # Ten times the default viscosity damps the sloshing so the tank settles within a second or two.
+    sim = simulation(scene(dim, [box], fluid__spacing=spacing, domain__upper=up))
+    sim.solver.set("fluid.viscosity", 10 * sim.config["fluid"]["viscosity"])
+    steps = int(settle / sim.config["simulation"]["dt"])
+    sim.advance(steps)
+    stats = sim.check()
+    g, rho0 = 9.81, 1000.0
+    assert stats["max_speed"] < 0.05 * math.sqrt(g * tank), "the tank has not settled"
+    state = sim.state()
+    y, p = state["x"][:, 1], state["pressure"]
+    depth = y.max() - y
+    interior = (depth > 2 * h) & (depth < depth.max() - 2 * h)  # away from surface and floor
+    kappa = gradient_factor(dim, spacing, h)
+    slope = float(np.sum(depth[interior] * p[interior]) / np.sum(depth[interior] ** 2))  # p = s·d
+    assert kappa * slope == pytest.approx(rho0 * g, rel=0.06)
+    # Linear, layer by layer (measured: every layer within 4%): single particles scatter by ~10%
+    # (SPH density noise), layers one h thick do not.
+    edges = np.arange(2 * h, depth.max() - 2 * h, h)
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        layer = (depth >= lo) & (depth < hi)
+        mean_depth, mean_p = depth[layer].mean(), p[layer].mean()
+        assert kappa * mean_p == pytest.approx(rho0 * g * mean_depth, rel=0.06), (lo, hi)
