@@ -4,6 +4,7 @@ import numpy as np
 from .boundary import ReflectWalls
 from .diagnostics import Diagnostics
 from .errors import Diverged
+from .forcing import Forcing
 from .grid import Grid
 from .kernels import SmoothingKernels
 from .particles import Particles
@@ -24,7 +25,9 @@ class Simulation:
         self.grid = Grid(self.particles, dom["lower"], dom["upper"], h)
         self.walls = ReflectWalls(dom["lower"], dom["upper"], wall_margin(dom, fluid["spacing"]),
                                   config["boundary"]["restitution"])
-        self.solver = SOLVERS[sim["solver"]](self.particles, self.grid, self.kernels, self.walls, config)
+        self.forcing = Forcing(self.dim)
+        self.solver = SOLVERS[sim["solver"]](self.particles, self.grid, self.kernels, self.walls,
+                                             self.forcing, config)
         self.diagnostics = Diagnostics(self.particles, dom["lower"], dom["upper"],
                                        fluid["rest_density"], self.solver.mass)
         self.reset()

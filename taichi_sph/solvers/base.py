@@ -28,11 +28,12 @@ def lattice_mass(rest_density: float, spacing: float, kernels) -> float:
 class Solver:
     name = ""
 
-    def __init__(self, particles, grid, kernels, walls, config: dict):
+    def __init__(self, particles, grid, kernels, walls, forcing, config: dict):
         self.particles = particles
         self.grid = grid
         self.kernels = kernels
         self.walls = walls
+        self.forcing = forcing  # forcing.py: the mouse, added in every solver's integration
         self.dim = particles.dim
         fluid, sim = config["fluid"], config["simulation"]
         self.rest_density = float(fluid["rest_density"])

@@ -24,8 +24,8 @@ from .base import Solver
 class Muller03(Solver):
     name = "muller03"
 
-    def __init__(self, particles, grid, kernels, walls, config: dict):
-        super().__init__(particles, grid, kernels, walls, config)
+    def __init__(self, particles, grid, kernels, walls, forcing, config: dict):
+        super().__init__(particles, grid, kernels, walls, forcing, config)
         fluid = config["fluid"]
         self.clamp_pressure = bool(fluid["clamp_pressure"])
         self.stiffness = ti.field(ti.f32, ())
@@ -71,8 +71,9 @@ class Muller03(Solver):
     def integrate(self):
         dt = self.dt[None]
         for i in range(self.particles.n[None]):
-            v = self.particles.v[i] + dt * self.acc[i]
-            x = self.particles.x[i] + dt * v
+            x, v = self.particles.x[i], self.particles.v[i]
+            v += dt * (self.acc[i] + self.forcing.acceleration(x, v))
+            x += dt * v
             self.particles.x[i], self.particles.v[i] = self.walls.apply(x, v)
 
     @ti.kernel
