@@ -14,7 +14,7 @@ from pathlib import Path
 
 from . import defaults
 from .errors import UserError
-from .params import BY_KEY, DERIVED, SECTIONS, TABLE_ARRAYS, Param, section_params
+from .params import BY_KEY, DERIVED, SECTIONS, SOLVER_SECTIONS, TABLE_ARRAYS, Param, section_params
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -210,6 +210,8 @@ def resolve(raw: dict, source: str = "<config>") -> Config:
                     resolved[p.name] = check_value(p, table[p.name], dim, source, shown)
                 elif p.required:
                     raise UserError(f"missing, expected {p.expectation()}", source=source, key=shown)
+                elif p.default == DERIVED:
+                    missing.add(shown)
                 else:
                     resolved[p.name] = p.default_for(dim)
             values[array].append(resolved)
@@ -227,9 +229,9 @@ def _check_scene(values: dict, source: str) -> None:
         raise UserError(f"expected domain.upper > domain.lower on every axis, got lower {lower}, "
                         f"upper {upper}", source=source, key="domain.upper")
     blocks = values["block"]
-    if not blocks:
-        raise UserError("the scene has no fluid: expected at least one [[block]] with lower and upper",
-                        source=source, key="block")
+    if not blocks and not values["emitter"]:
+        raise UserError("the scene has no fluid: expected at least one [[block]] with lower and upper "
+                        "(or an [[emitter]])", source=source, key="block")
     from .scene import lattice_counts
 
     spacing = values["fluid"]["spacing"]
@@ -243,7 +245,11 @@ def _check_scene(values: dict, source: str) -> None:
                 raise UserError(f"{corner} is outside the domain {lower} .. {upper}: the block must lie "
                                 f"inside the container walls", source=source, key=f"block.{i}.{name}")
         total += math.prod(lattice_counts(b["lower"], b["upper"], spacing))
-    if total == 0:
+    from . import emitters, obstacles
+
+    obstacles.check(values["obstacle"], dom, source)
+    emitters.check(values["emitter"], dom, source)
+    if total == 0 and not values["emitter"]:
         raise UserError(f"the blocks hold no particles at fluid.spacing = {spacing}: expected blocks at "
                         f"least one spacing wide", source=source, key="fluid.spacing")
     h = values["fluid"].get("smoothing_radius", defaults.derive_smoothing_radius(spacing))
@@ -280,6 +286,7 @@ def _derive(values: dict, missing: set, given: set, source: str) -> None:
         sim["duration"] = defaults.round_sig(sim["steps"] * sim["dt"], 6)
         missing.add("simulation.duration")
         missing.discard("simulation.steps")
+    defaults.derive_emitters(values, missing)
 
 
 def _check_stability(values: dict, source: str) -> None:
@@ -317,7 +324,10 @@ def toml_value(value) -> str:
 def dump_toml(values: dict, derived: set = frozenset()) -> str:
     """The resolved config as TOML, in the order of params.py; derived values are marked."""
     lines = []
+    solver = values["simulation"]["solver"]
     for section in SECTIONS:
+        if section in SOLVER_SECTIONS and section != solver:
+            continue  # another solver's parameters
         lines.append(f"[{section}]")
         for p in section_params(section):
             if p.name in values[section]:
@@ -325,9 +335,11 @@ def dump_toml(values: dict, derived: set = frozenset()) -> str:
                 lines.append(f"{p.name} = {toml_value(values[section][p.name])}{note}")
         lines.append("")
     for array in TABLE_ARRAYS:
-        for table in values[array]:
+        for i, table in enumerate(values[array]):
             lines.append(f"[[{array}]]")
             for p in section_params(array):
-                lines.append(f"{p.name} = {toml_value(table[p.name])}")
+                if table[p.name] is not None:  # None: a key another shape takes
+                    note = "  # derived" if f"{array}.{i}.{p.name}" in derived else ""
+                    lines.append(f"{p.name} = {toml_value(table[p.name])}{note}")
             lines.append("")
     return "\n".join(lines)

@@ -1,8 +1,8 @@
 """Scale-dependent defaults and the stability bound of each solver: one source for each formula.
 
 A scene's scales come from its spacing, gravity and the height its fluid can fall:
-    v_ref = √(2 |g| H)  with H the height of the highest fluid above the container floor
-            (or the fastest initial block speed, if larger);
+    v_ref = √(2 |g| H)  with H the height of the highest fluid (or emitter nozzle) above the container
+            floor (or the fastest initial block or jet speed, if larger);
     c     = 10 v_ref    a sound speed ten times the largest free-fall speed, so that the density
                         varies by about (v/c)² = 1 %  (weakly compressible SPH).
 From them, when the config leaves them out:
@@ -38,34 +38,51 @@ def reference_speed(config: dict) -> float:
     sim, dom = config["simulation"], config["domain"]
     g = list(sim["gravity"])
     g_norm = math.sqrt(sum(a * a for a in g))
-    blocks = config["block"]
+    blocks, emitters = config["block"], config["emitter"]
+    # Fluid starts in the blocks, or leaves an emitter's nozzle at its speed.
+    sources = [(list(_corners(b["lower"], b["upper"])), _norm(b["velocity"])) for b in blocks]
+    sources += [([e["position"]], e["speed"]) for e in emitters]
     if g_norm > 0:
         up = [-a / g_norm for a in g]
         floor = min(_dot(corner, up) for corner in _corners(dom["lower"], dom["upper"]))
-        top = max(_dot(corner, up) for b in blocks for corner in _corners(b["lower"], b["upper"]))
+        top = max(_dot(p, up) for points, _ in sources for p in points)
         v_fall = math.sqrt(2.0 * g_norm * max(top - floor, 0.0))
     else:
-        size = max(max(hi - lo for lo, hi in zip(b["lower"], b["upper"])) for b in blocks)
+        size = max(max(hi - lo for lo, hi in zip(b["lower"], b["upper"])) for b in blocks) if blocks else 0.0
         v_fall = math.sqrt(2.0 * FALLBACK_GRAVITY * size)
-    v_blocks = max(math.sqrt(sum(a * a for a in b["velocity"])) for b in blocks)
-    return max(v_fall, v_blocks, 1e-6)
+    v_start = max(speed for _, speed in sources)
+    return max(v_fall, v_start, 1e-6)
 
 
 def derive_smoothing_radius(spacing: float) -> float:
     return round_sig(H_OVER_SPACING * spacing)
 
 
+def derive_viscosity(config: dict) -> float:
+    """μ = ρ0 α h c / (2(dim + 2)): the artificial viscosity, for muller03 and dfsph alike."""
+    fluid = config["fluid"]
+    c = SOUND_SPEED_FACTOR * reference_speed(config)
+    dim = config["simulation"]["dim"]
+    return round_sig(fluid["rest_density"] * ARTIFICIAL_VISCOSITY_ALPHA * fluid["smoothing_radius"] * c
+                     / (2 * (dim + 2)))
+
+
+def viscous_limit(config: dict) -> float:
+    """dt ≤ 0.125 h² ρ0 / μ: explicit viscosity diffuses no further than a fraction of h per step."""
+    fluid = config["fluid"]
+    if fluid["viscosity"] <= 0:
+        return math.inf
+    return 0.125 * fluid["smoothing_radius"] ** 2 * fluid["rest_density"] / fluid["viscosity"]
+
+
 def derive_muller03(config: dict, missing: set) -> None:
     """Fill the keys in `missing` (those the config left out) for the muller03 solver."""
     fluid, sim = config["fluid"], config["simulation"]
-    dim = sim["dim"]
-    h = fluid["smoothing_radius"]
     c = SOUND_SPEED_FACTOR * reference_speed(config)
     if "fluid.stiffness" in missing:
         fluid["stiffness"] = round_sig(c * c)
     if "fluid.viscosity" in missing:
-        mu = fluid["rest_density"] * ARTIFICIAL_VISCOSITY_ALPHA * h * c / (2 * (dim + 2))
-        fluid["viscosity"] = round_sig(mu)
+        fluid["viscosity"] = derive_viscosity(config)
     if "simulation.dt" in missing:
         sim["dt"] = round_sig(DT_SAFETY * muller03_stability_bound(config)[0], 3)
 
@@ -78,16 +95,91 @@ def muller03_stability_bound(config: dict) -> tuple[float, str]:
     v = reference_speed(config)
     cfl = h / (c + v)
     how = f"h/(√k + v_ref) = {h:.4g}/({c:.4g} + {v:.4g}), the CFL limit for the sound speed √k"
-    if fluid["viscosity"] > 0:
-        visc = 0.125 * h * h * fluid["rest_density"] / fluid["viscosity"]
-        if visc < cfl:
-            return visc, f"0.125 h² ρ0/μ = {visc:.4g}, the viscous diffusion limit"
+    visc = viscous_limit(config)
+    if visc < cfl:
+        return visc, f"0.125 h² ρ0/μ = {visc:.4g}, the viscous diffusion limit"
     return cfl, how
 
 
+# --- pbf -------------------------------------------------------------------------------------------
+# PBF is unconditionally stable in the usual sense (positions are projected, not integrated from
+# forces); what bounds its step is the neighbour search, done once per step on predicted positions:
+# a particle must not travel more than a fraction of h in a step, or the constraints miss the
+# neighbours it runs into. PBF_CFL is that fraction at v_ref (measured: see README, Solvers).
+PBF_CFL = 1.0
+# Interactive scenes run at 60 frames/s: the derived step is 1/(60 n) s, the fewest substeps n that
+# keep dt within DT_SAFETY of the bound, so a frame is a whole number of steps.
+FRAME_RATE = 60.0
+VORTICITY_FACTOR = 0.02
+
+
+def frame_substep(bound: float) -> float:
+    n = max(1, math.ceil(1.0 / (FRAME_RATE * DT_SAFETY * bound) - 1e-9))
+    return round_sig(1.0 / (FRAME_RATE * n), 6)
+
+
+def pbf_stability_bound(config: dict) -> tuple[float, str]:
+    h, v = config["fluid"]["smoothing_radius"], reference_speed(config)
+    bound = PBF_CFL * h / v
+    return bound, f"{PBF_CFL:g} h/v_ref = {h:.4g}/{v:.4g}: a particle must move less than h per step"
+
+
+def pbf_reference_step(config: dict) -> float:
+    """The step at which `pbf.scorr_k` means what it says (DT_SAFETY of the bound, unrounded)."""
+    return DT_SAFETY * pbf_stability_bound(config)[0]
+
+
+def derive_pbf(config: dict, missing: set) -> None:
+    sim, pbf = config["simulation"], config["pbf"]
+    if "pbf.vorticity" in missing:
+        pbf["vorticity"] = round_sig(VORTICITY_FACTOR * reference_speed(config))
+    if "simulation.dt" in missing:
+        sim["dt"] = frame_substep(pbf_stability_bound(config)[0])
+
+
+# --- dfsph -----------------------------------------------------------------------------------------
+# DFSPH chooses each step by the CFL condition (dfsph.cfl); simulation.dt is only the longest step.
+# Pressure is implicit, so what remains explicit is viscosity: its diffusion limit is the bound.
+def dfsph_stability_bound(config: dict) -> tuple[float, str]:
+    visc = viscous_limit(config)
+    return visc, f"0.125 h² ρ0/μ = {visc:.4g}, the viscous diffusion limit (the CFL condition is " \
+                 f"applied every step)"
+
+
+def derive_dfsph(config: dict, missing: set) -> None:
+    fluid, sim = config["fluid"], config["simulation"]
+    if "fluid.viscosity" in missing:
+        fluid["viscosity"] = derive_viscosity(config)
+    if "simulation.dt" in missing:
+        bound = dfsph_stability_bound(config)[0]
+        if not math.isfinite(bound):
+            bound = 1.0 / (FRAME_RATE * DT_SAFETY)
+        sim["dt"] = frame_substep(bound)
+
+
 # Per solver: the function that fills its scale-dependent defaults, and its stability bound.
-DERIVE = {"muller03": derive_muller03}
-STABILITY_BOUND = {"muller03": muller03_stability_bound}
+DERIVE = {"muller03": derive_muller03, "pbf": derive_pbf, "dfsph": derive_dfsph}
+STABILITY_BOUND = {"muller03": muller03_stability_bound, "pbf": pbf_stability_bound,
+                   "dfsph": dfsph_stability_bound}
+
+
+def derive_emitters(config: dict, missing: set) -> None:
+    """rate: a continuous jet; stop: the end of the run; capacity: what rate and times allow."""
+    from .emitters import nozzle
+
+    spacing = config["fluid"]["spacing"]
+    for i, t in enumerate(config["emitter"]):
+        if f"emitter.{i}.rate" in missing:
+            points = len(nozzle(t["position"], t["direction"], t["size"], spacing))
+            t["rate"] = round_sig(t["speed"] * points / spacing)
+        if f"emitter.{i}.stop" in missing:
+            t["stop"] = max(config["simulation"]["duration"], t["start"])
+        if f"emitter.{i}.capacity" in missing:
+            t["capacity"] = max(0, math.floor(t["rate"] * (t["stop"] - t["start"]) + 1e-9))
+
+
+def _norm(a) -> float:
+    return math.sqrt(sum(x * x for x in a))
 
 
 def _dot(a, b) -> float:

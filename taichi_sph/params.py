@@ -90,7 +90,9 @@ def _ones(dim: int) -> list:
 
 
 ARCHS = ("cpu", "gpu", "cuda", "vulkan", "metal")
-SOLVER_NAMES = ("muller03",)
+SOLVER_NAMES = ("muller03", "pbf", "dfsph")
+BOUNDARY_METHODS = ("reflect", "particles")
+OBSTACLE_SHAPES = ("box", "sphere")
 COLOR_FIELDS = ("speed", "density", "pressure", "none")
 
 P = Param
@@ -116,18 +118,54 @@ PARAMS: list[Param] = [
       "k in p = k(ρ − ρ0); derived: c² for a sound speed c = 10 × the largest free-fall speed",
       "m²/s²", lo=0.0, lo_open=True, live=True),
     P("fluid.viscosity", "float", DERIVED,
-      "dynamic viscosity μ; derived: an artificial viscosity μ = ρ0 · 0.05 h c / (2(dim+2))",
-      "Pa·s", lo=0.0, live=True),
+      "dynamic viscosity μ (`muller03`, `dfsph`); derived: an artificial viscosity μ = ρ0 · 0.05 h c / "
+      "(2(dim+2))", "Pa·s", lo=0.0, live=True),
     P("fluid.clamp_pressure", "bool", True,
       "clamp negative pressure to zero (avoids the tensile instability at free surfaces)"),
     # --- domain -----------------------------------------------------------------------------
     P("domain.lower", "vector", _zeros, "lower corner of the container box", "m", length="dim"),
     P("domain.upper", "vector", _ones, "upper corner of the container box", "m", length="dim"),
     # --- boundary ---------------------------------------------------------------------------
-    P("boundary.method", "choice", "reflect", "how the container walls act", choices=("reflect",)),
+    P("boundary.method", "choice", "reflect",
+      "how walls and obstacles act: `reflect` puts particles back and reflects them; `particles` "
+      "samples them with boundary particles (Akinci et al. 2012) that the fluid feels as fluid at rest",
+      choices=BOUNDARY_METHODS),
     P("boundary.restitution", "float", 0.3,
       "`reflect`: the fraction of normal velocity kept on a bounce", lo=0.0, hi=1.0, live=True,
       slider=(0.0, 1.0)),
+    P("boundary.friction", "float", 0.0,
+      "`particles`: wall friction, as the fraction of the fluid's viscosity (or XSPH) the wall applies "
+      "to the fluid's velocity relative to it: 0 slips freely, 1 is no-slip", lo=0.0, hi=1.0, live=True,
+      slider=(0.0, 1.0)),
+    # --- pbf: Position Based Fluids (Macklin & Müller 2013) ---------------------------------------
+    P("pbf.iterations", "int", 4, "density-constraint iterations per step", lo=1, hi=1000, live=True,
+      slider=(1, 20)),
+    P("pbf.relaxation", "float", 0.01,
+      "ε in λ = −C/(Σ|∇C|² + ε), as a fraction of Σ|∇C|² in the rest lattice: softens the constraint "
+      "of a particle with few neighbours", lo=0.0, lo_open=True, live=True, slider=(0.001, 1.0)),
+    P("pbf.scorr_k", "float", 0.1,
+      "k of the artificial pressure s_corr = −k (W(r)/W(Δq))^n, as the compression it stands for",
+      lo=0.0, live=True, slider=(0.0, 0.5)),
+    P("pbf.scorr_n", "int", 4, "n of the artificial pressure", lo=1, hi=8),
+    P("pbf.scorr_dq", "float", 0.2, "Δq of the artificial pressure, as a fraction of h", lo=0.0,
+      lo_open=True, hi=1.0, hi_open=True),
+    P("pbf.vorticity", "float", DERIVED,
+      "vorticity confinement ε (acceleration ε N × ω); derived: 0.02 v_ref, v_ref the largest "
+      "free-fall speed", "m/s", lo=0.0, live=True),
+    P("pbf.xsph", "float", 0.01, "XSPH viscosity c: v_i += c Σ_j V_j (v_j − v_i) W_ij each step",
+      lo=0.0, hi=1.0, live=True, slider=(0.0, 0.2)),
+    # --- dfsph: Divergence-Free SPH (Bender & Koschier 2015, 2017) -------------------------------
+    P("dfsph.density_tolerance", "float", 0.001,
+      "the density solve stops when the mean predicted compression (ρ − ρ0)/ρ0 is below this",
+      lo=0.0, lo_open=True, hi=1.0, live=True, slider=(0.0001, 0.01)),
+    P("dfsph.divergence_tolerance", "float", 0.001,
+      "the divergence solve stops when the mean dt · (Dρ/Dt)/ρ0 is below this", lo=0.0, lo_open=True,
+      hi=1.0, live=True, slider=(0.0001, 0.01)),
+    P("dfsph.max_iterations", "int", 100, "most iterations of each solve per step", lo=1, hi=10000,
+      live=True, slider=(1, 200)),
+    P("dfsph.cfl", "float", 0.4,
+      "CFL number: each step is as long as lets no particle move more than cfl · Δx (capped by "
+      "simulation.dt)", lo=0.0, lo_open=True, hi=2.0, live=True, slider=(0.05, 1.0)),
     # --- [[block]] --------------------------------------------------------------------------
     P("block.lower", "vector", None, "lower corner of a box of fluid", "m", length="dim",
       required=True),
@@ -135,6 +173,30 @@ PARAMS: list[Param] = [
       required=True),
     P("block.velocity", "vector", _zeros, "initial velocity of the box's particles", "m/s",
       length="dim"),
+    # --- [[obstacle]] -----------------------------------------------------------------------
+    P("obstacle.shape", "choice", None, "a static solid: `box` or `sphere` (a circle in 2D)",
+      choices=OBSTACLE_SHAPES, required=True),
+    P("obstacle.lower", "vector", None, "`box`: lower corner", "m", length="dim"),
+    P("obstacle.upper", "vector", None, "`box`: upper corner", "m", length="dim"),
+    P("obstacle.center", "vector", None, "`sphere`: centre", "m", length="dim"),
+    P("obstacle.radius", "float", None, "`sphere`: radius", "m", lo=0.0, lo_open=True),
+    # --- [[emitter]] ------------------------------------------------------------------------
+    P("emitter.position", "vector", None, "centre of the nozzle", "m", length="dim", required=True),
+    P("emitter.direction", "vector", None, "direction of the jet (normalised when the scene is built)",
+      length="dim", required=True),
+    P("emitter.speed", "float", None, "speed of the emitted fluid", "m/s", lo=0.0, lo_open=True,
+      required=True),
+    P("emitter.size", "float", None, "nozzle width (2D) or diameter (3D)", "m", lo=0.0, lo_open=True,
+      required=True),
+    P("emitter.rate", "float", DERIVED,
+      "particles emitted per second; derived: a continuous jet, speed × (particles across the nozzle) "
+      "/ Δx", "1/s", lo=0.0, lo_open=True),
+    P("emitter.start", "float", 0.0, "when the emitter starts", "s", lo=0.0),
+    P("emitter.stop", "float", DERIVED, "when it stops; derived: simulation.duration", "s", lo=0.0),
+    P("emitter.capacity", "int", DERIVED,
+      "most particles it adds (slots reserved when the scene is built); derived: rate × (stop − start)",
+      lo=0),
+    P("emitter.enabled", "bool", True, "emits from the start (a window can switch it)"),
     # --- render -----------------------------------------------------------------------------
     P("render.width", "int", 1280, "frame width", "px", lo=16, hi=8192),
     P("render.height", "int", 720, "frame height", "px", lo=16, hi=8192),
@@ -147,8 +209,10 @@ PARAMS: list[Param] = [
     P("output.states", "bool", False, "write states/frame_NNNNN.npz"),
 ]
 
-SECTIONS = ("simulation", "fluid", "domain", "boundary", "render", "output")
-TABLE_ARRAYS = ("block",)  # [[block]] etc.: arrays of tables
+SECTIONS = ("simulation", "fluid", "domain", "boundary", "pbf", "dfsph", "render", "output")
+TABLE_ARRAYS = ("block", "obstacle", "emitter")  # [[block]] etc.: arrays of tables
+# Sections of one solver's own parameters: the resolved config shows only the running solver's.
+SOLVER_SECTIONS = ("pbf", "dfsph")
 
 BY_KEY: dict[str, Param] = {p.key: p for p in PARAMS}
 
@@ -166,6 +230,8 @@ def markdown_table() -> str:
             default = "required"
         elif p.default == DERIVED:
             default = "derived"
+        elif p.default is None:
+            default = ""
         elif callable(p.default):
             default = f"`{_fmt_value(p.default(2))}` (2D), `{_fmt_value(p.default(3))}` (3D)"
         else:

@@ -1,14 +1,18 @@
 """A scene, built from a resolved config: particles, grid, kernels, walls, solver and diagnostics."""
+import math
+
 import numpy as np
 
-from .boundary import ReflectWalls
 from .diagnostics import Diagnostics
+from .emitters import Emitters
 from .errors import Diverged
 from .forcing import Forcing
 from .grid import Grid
 from .kernels import SmoothingKernels
+from .obstacles import outside_all
 from .particles import Particles
 from .scene import initial_particles
+from .solids import Solids
 from .solvers import SOLVERS
 
 
@@ -18,16 +22,19 @@ class Simulation:
         sim, fluid, dom = config["simulation"], config["fluid"], config["domain"]
         self.dim = sim["dim"]
         x0, v0 = initial_particles(config)
-        self.initial = (x0, v0)
+        keep = outside_all(config["obstacle"], x0)  # no fluid is made inside an obstacle
+        self.initial = (x0[keep], v0[keep])
         h = fluid["smoothing_radius"]
-        self.particles = Particles(self.dim, len(x0))
+        self.emitters = Emitters(config["emitter"], self.dim, fluid["spacing"], fluid["rest_density"])
+        self.particles = Particles(self.dim, int(keep.sum()) + self.emitters.capacity)
+        self.emitters.bind(self.particles)
         self.kernels = SmoothingKernels(self.dim, h)
         self.grid = Grid(self.particles, dom["lower"], dom["upper"], h)
-        self.walls = ReflectWalls(dom["lower"], dom["upper"], wall_margin(dom, fluid["spacing"]),
-                                  config["boundary"]["restitution"])
+        self.walls = Solids(config, wall_margin(dom, fluid["spacing"]))
         self.forcing = Forcing(self.dim)
         self.solver = SOLVERS[sim["solver"]](self.particles, self.grid, self.kernels, self.walls,
                                              self.forcing, config)
+        self.solver.live.update(self.walls.live)
         self.diagnostics = Diagnostics(self.particles, dom["lower"], dom["upper"],
                                        fluid["rest_density"], self.solver.mass)
         self.reset()
@@ -38,19 +45,49 @@ class Simulation:
 
     def reset(self):
         self.particles.set_state(*self.initial)
+        self.emitters.reset()
         self.solver.refresh()
         self.step_count = 0
         self.time = 0.0
 
     def advance(self, steps: int = 1):
+        """Take `steps` solver steps; `time` adds up the step each one actually took."""
         dt = float(self.solver.dt[None])
         for _ in range(steps):
             self.solver.step()
-        self.step_count += steps
-        self.time += steps * dt
+            if self.solver.adaptive:  # the solver chose this step's length (CFL)
+                dt = float(self.solver.dt[None])
+            self.step_count += 1
+            self.time += dt
+            if self.emitters.emit(self.time, dt):
+                self.solver.refresh()  # the new particles need densities (and a place in the grid)
+
+    def advance_to(self, t: float):
+        """Step until `time` is t. An adaptive solver's steps are capped so that the last one lands
+        on t (frames at exact times); a fixed-step solver takes the nearest whole number of steps."""
+        if not self.solver.adaptive:
+            self.advance(max(0, round((t - self.time) / float(self.solver.dt[None]))))
+            return
+        dt = float(self.solver.dt[None])
+        while t - self.time > 1e-6 * dt:
+            remaining = t - self.time
+            self.solver.dt_cap[None] = remaining / math.ceil(remaining / dt - 1e-6)
+            self.advance(1)
+            dt = float(self.solver.dt[None])
+        self.solver.dt_cap[None] = math.inf
+
+    @property
+    def stats_columns(self) -> list[str]:
+        """Columns beyond CONTRACT.md's that this scene's stats() adds (the solver's, and the live
+        particle count when emitters change it), for stats.csv."""
+        return list(self.solver.stats_columns) + (["particles"] if self.emitters.count else [])
 
     def stats(self) -> dict:
-        return self.diagnostics.compute()
+        stats = self.diagnostics.compute()
+        stats.update(self.solver.stats())
+        if self.emitters.count:
+            stats["particles"] = self.n
+        return stats
 
     def check(self, stats: dict | None = None) -> dict:
         """Statistics now; raises Diverged if the state has blown up."""

@@ -1,10 +1,7 @@
 """What every solver shares: the runtime parameters a GUI can change between steps."""
-import math
-
-import numpy as np
 import taichi as ti
 
-from ..kernels import coefficients
+from .. import lattice
 
 
 def lattice_mass(rest_density: float, spacing: float, kernels) -> float:
@@ -16,17 +13,14 @@ def lattice_mass(rest_density: float, spacing: float, kernels) -> float:
     the initial block would explode. Dividing by the lattice sum removes it.
     """
     dim, h = kernels.dim, kernels.h
-    reach = int(math.ceil(h / spacing))
-    offsets = np.arange(-reach, reach + 1) * spacing
-    grid = np.stack(np.meshgrid(*[offsets] * dim, indexing="ij"), -1).reshape(-1, dim)
-    r2 = (grid**2).sum(1)
-    w = coefficients(dim, h)["poly6"] * np.clip(h * h - r2, 0.0, None) ** 3
-    return rest_density / float(w.sum())
+    return lattice.lattice_mass(rest_density, spacing, dim, h, lattice.poly6_host(dim, h))
 
 
 @ti.data_oriented
 class Solver:
     name = ""
+    adaptive = False  # True: step() chooses its own dt (read back after each step)
+    stats_columns = ()  # what stats() returns, as extra stats.csv columns
 
     def __init__(self, particles, grid, kernels, walls, forcing, config: dict):
         self.particles = particles
@@ -60,3 +54,7 @@ class Solver:
     def refresh(self):
         """Recompute density and pressure for the current positions, without moving anything."""
         raise NotImplementedError
+
+    def stats(self) -> dict:
+        """Solver figures for stats.csv (iterations, residuals, ...) since the last call."""
+        return {}

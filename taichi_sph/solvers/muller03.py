@@ -17,6 +17,7 @@ Choices where the paper is silent:
 """
 import taichi as ti
 
+from ..lattice import poly6_host
 from .base import Solver
 
 
@@ -34,6 +35,8 @@ class Muller03(Solver):
         self.set("fluid.stiffness", fluid["stiffness"])
         self.set("fluid.viscosity", fluid["viscosity"])
         self.acc = ti.Vector.field(self.dim, ti.f32, particles.capacity)
+        if walls.particles is not None:
+            walls.particles.compute_volumes(kernels, "poly6", poly6_host(self.dim, kernels.h), self.mass)
 
     @ti.func
     def _density_task(self, i, j, rij, r2, rho: ti.template()):
@@ -47,12 +50,23 @@ class Muller03(Solver):
         f += (self.viscosity[None] * self.mass * self.kernels.viscosity_lap(r) / rho[j]) * (v[j] - v[i])
 
     @ti.func
+    def _boundary_force_task(self, i, b, rib, r2, f: ti.template()):
+        # A boundary particle is fluid at rest density with p_i (pressure mirroring), at rest.
+        psi, rho0 = self.walls.particles.psi[b], self.rest_density
+        r = ti.sqrt(r2)
+        f += (-psi * self.particles.pressure[i] / rho0) * self.kernels.spiky_grad(rib, r)
+        mu = self.walls.friction[None] * self.viscosity[None]
+        f += (mu * psi * self.kernels.viscosity_lap(r) / rho0) * (-self.particles.v[i])
+
+    @ti.func
     def compute_density(self):
         k = self.stiffness[None]
         for i in range(self.particles.n[None]):
             rho = 0.0
             self.grid.for_each_neighbor(i, self.particles.x[i], self._density_task, rho)
             rho *= self.mass
+            if ti.static(self.walls.has_particles):
+                rho += self.walls.particles.density(i, self.particles.x[i])
             self.particles.density[i] = rho
             p = k * (rho - self.rest_density)
             if ti.static(self.clamp_pressure):
@@ -65,6 +79,8 @@ class Muller03(Solver):
         for i in range(self.particles.n[None]):
             f = ti.Vector.zero(ti.f32, self.dim)
             self.grid.for_each_neighbor(i, self.particles.x[i], self._force_task, f)
+            if ti.static(self.walls.has_particles):
+                self.walls.particles.for_each_neighbor(i, self.particles.x[i], self._boundary_force_task, f)
             self.acc[i] = f / self.particles.density[i] + g
 
     @ti.func

@@ -1,0 +1,92 @@
+"""Boundary particles (`boundary.method = "particles"`, Akinci et al. 2012): walls that fluid can feel.
+
+The container walls and every obstacle are sampled with one layer of static particles, Δx apart and
+Δx/2 behind the surface, so that a fluid particle resting on a wall (Δx/2 in front of it, as the
+initial lattice is) sees them where the missing fluid would be. Each contributes to a fluid particle's
+density as Ψ_b W(x_i − x_b), and acts like fluid at rest density carrying the fluid particle's own
+pressure (pressure mirroring), so that next to a wall density and pressure are those of the fluid
+inside, and the fluid neither sticks to the wall nor bounces off it.
+
+Ψ_b comes from the boundary particle's own neighbourhood, as in Akinci et al.: Ψ_b ∝ 1/Σ_k W(x_b − x_k)
+over boundary particles k, so that where the sampling is denser (corners, curved or overlapping
+surfaces) each one weighs less. The constant is fixed on a flat wall, the way the fluid's mass is
+fixed on its lattice: Ψ_b = m Σ_flat / Σ_k W_bk, where Σ_flat is that sum in a flat wall, so that a
+flat wall weighs exactly the missing layer of fluid. (Akinci's ρ0/Σ_k W_bk overweights a single layer
+by 1.7× in 2D at h = 2Δx: fluid would rest a particle further from the wall than it started.)
+
+The set is static: its own grid is built once; solvers query it next to the fluid grid.
+"""
+import numpy as np
+import taichi as ti
+
+from . import lattice
+from .grid import Grid
+from .obstacles import box_shell, surface_samples
+from .particles import Particles
+
+
+def sample(config: dict) -> np.ndarray:
+    """The container's walls Δx/2 outside the box, and every obstacle Δx/2 inside its surface; points
+    too far outside the domain for any fluid particle to see are dropped."""
+    dom, spacing = config["domain"], config["fluid"]["spacing"]
+    half = 0.5 * spacing
+    parts = [box_shell([a - half for a in dom["lower"]], [b + half for b in dom["upper"]], spacing)]
+    parts += [surface_samples(t, spacing) for t in config["obstacle"]]
+    pts = np.concatenate(parts)
+    h = config["fluid"]["smoothing_radius"]
+    near = np.all((pts > np.asarray(dom["lower"]) - h) & (pts < np.asarray(dom["upper"]) + h), axis=1)
+    return pts[near].astype(np.float32)
+
+
+@ti.data_oriented
+class BoundaryParticles:
+    def __init__(self, config: dict, friction):
+        dom, fluid = config["domain"], config["fluid"]
+        pts = sample(config)
+        self.dim = pts.shape[1]
+        self.count = len(pts)
+        self.spacing = float(fluid["spacing"])
+        self.h = float(fluid["smoothing_radius"])
+        self.rest_density = float(fluid["rest_density"])
+        self.particles = Particles(self.dim, self.count)
+        self.particles.set_state(pts)
+        h = self.h
+        self.grid = Grid(self.particles, [a - h for a in dom["lower"]], [b + h for b in dom["upper"]], h)
+        self.grid.update()  # once: the set never moves
+        self.x = self.particles.x
+        self.psi = ti.field(ti.f32, self.count)  # Ψ_b, kg: the fluid mass a boundary particle stands for
+        self.friction = friction  # 0-d field: boundary.friction
+
+    def compute_volumes(self, kernel, name: str, host_w, mass: float):
+        """Ψ_b for a solver's density kernel: `getattr(kernel, name)` is its Taichi W(r²), `host_w` the
+        same W(r) in numpy, `mass` its fluid particle mass."""
+        self._w = getattr(kernel, name)
+        flat = lattice.lattice_sum(self.dim, self.spacing, self.h, host_w, layer=True)
+        self._volumes(mass * flat)
+
+    @ti.func
+    def _sum_task(self, b, k, rbk, r2, acc: ti.template()):
+        acc += self._w(r2)
+
+    @ti.kernel
+    def _volumes(self, scale: ti.f32):
+        for b in range(self.count):
+            s = 0.0
+            self.grid.for_each_neighbor(b, self.x[b], self._sum_task, s)
+            self.psi[b] = scale / s
+
+    @ti.func
+    def for_each_neighbor(self, i, xi, task: ti.template(), acc: ti.template()):
+        """task(i, b, x_i − x_b, |x_i − x_b|², acc) for every boundary particle b within h of xi."""
+        self.grid.for_each_neighbor(i, xi, task, acc)
+
+    @ti.func
+    def _density_task(self, i, b, rib, r2, acc: ti.template()):
+        acc += self.psi[b] * self._w(r2)
+
+    @ti.func
+    def density(self, i, xi):
+        """Σ_b Ψ_b W(x_i − x_b): the boundary's share of a fluid particle's density."""
+        rho = 0.0
+        self.grid.for_each_neighbor(i, xi, self._density_task, rho)
+        return rho

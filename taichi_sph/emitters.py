@@ -1,0 +1,127 @@
+"""Emitters, `[[emitter]]`: nozzles that add fluid while a scene runs, into slots reserved at build.
+
+A nozzle is a row (2D) or a disc (3D) of lattice points Δx apart across the jet, centred on `position`
+and normal to `direction`. While an emitter is enabled and start ≤ t < stop, it has emitted exactly
+floor(rate · τ) particles by the time it has been active for τ seconds (never more than its
+`capacity`), taking the nozzle points in turn. Particle k leaves at τ_k = (k + 1)/rate and is placed
+where it would be had it left then: speed · (τ − τ_k) down the jet. The default rate, speed × (points
+across the nozzle) / Δx, lays the particles one Δx apart along the jet: a continuous stream.
+
+New particles take the next free slots, and since slots beyond the live count are never reordered,
+slot n still holds id n: ids continue after the last. The host keeps the count (it sees every step),
+so emitting costs no read-back beyond the `enabled` flags, a field the window may switch.
+"""
+import math
+
+import numpy as np
+import taichi as ti
+
+from .errors import UserError
+
+
+def unit(direction) -> np.ndarray:
+    d = np.asarray(direction, float)
+    return d / np.linalg.norm(d)
+
+
+def nozzle(position, direction, size: float, spacing: float) -> np.ndarray:
+    """The nozzle's points: lattice points Δx apart, across the jet, within `size` of each other."""
+    d = unit(direction)
+    centre = np.asarray(position, float)
+    across = max(1, round(size / spacing))
+    steps = (np.arange(across) - 0.5 * (across - 1)) * spacing
+    if len(d) == 2:
+        return centre + steps[:, None] * np.array([-d[1], d[0]])
+    helper = np.array([1.0, 0.0, 0.0]) if abs(d[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(d, helper)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(d, e1)
+    a, b = (g.ravel() for g in np.meshgrid(steps, steps, indexing="ij"))
+    radius = 0.5 * max(size, spacing) + 1e-6 * spacing
+    keep = a * a + b * b <= radius * radius
+    if not keep.any():
+        keep = a * a + b * b == (a * a + b * b).min()
+    return centre + a[keep, None] * e1 + b[keep, None] * e2
+
+
+def check(tables: list, domain: dict, source: str) -> None:
+    lower, upper = domain["lower"], domain["upper"]
+    for i, t in enumerate(tables):
+        if not any(a != 0.0 for a in t["direction"]):
+            raise UserError("expected a non-zero direction", source=source, key=f"emitter.{i}.direction")
+        r = 0.5 * t["size"]
+        if any(p - r <= lo or p + r >= hi for p, lo, hi in zip(t["position"], lower, upper)):
+            raise UserError(f"expected the nozzle (position ± size/2) inside the domain {lower} .. {upper}, "
+                            f"got position {t['position']}", source=source, key=f"emitter.{i}.position")
+        if t.get("stop") is not None and t["stop"] < t["start"]:
+            raise UserError(f"expected stop ≥ start = {t['start']}, got {t['stop']}", source=source,
+                            key=f"emitter.{i}.stop")
+
+
+@ti.data_oriented
+class Emitters:
+    def __init__(self, tables: list, dim: int, spacing: float, rest_density: float):
+        self.tables = tables
+        self.count = len(tables)
+        self.capacity = sum(t["capacity"] for t in tables)
+        self.rest_density = rest_density
+        points = [nozzle(t["position"], t["direction"], t["size"], spacing) for t in tables]
+        self.nozzle_start = [int(sum(len(p) for p in points[:k])) for k in range(self.count)]
+        self.nozzle_count = [len(p) for p in points]
+        total = max(1, sum(self.nozzle_count))
+        self.nozzle = ti.Vector.field(dim, ti.f32, total)
+        self.velocity = ti.Vector.field(dim, ti.f32, max(1, self.count))
+        self.enabled = ti.field(ti.i32, max(1, self.count))  # the window's switch, one per emitter
+        if self.count:
+            self.nozzle.from_numpy(np.concatenate(points).astype(np.float32))
+            jets = [unit(t["direction"]) * t["speed"] for t in tables]
+            self.velocity.from_numpy(np.array(jets, np.float32))
+        self.particles = None
+        self.reset()
+
+    def bind(self, particles):
+        self.particles = particles
+
+    def reset(self):
+        for k, t in enumerate(self.tables):
+            self.enabled[k] = int(t["enabled"])
+        self.active_time = [0.0] * self.count  # seconds each has been enabled and running
+        self.emitted = [0] * self.count
+
+    def toggle(self, k: int = 0):
+        self.enabled[k] = 1 - self.enabled[k]
+
+    def emit(self, time: float, dt: float) -> int:
+        """After a step from time − dt to time: add what each emitter owes; returns how many."""
+        if not self.count:
+            return 0
+        enabled = self.enabled.to_numpy()
+        added = 0
+        for k, t in enumerate(self.tables):
+            lo, hi = max(time - dt, t["start"]), min(time, t["stop"])
+            if not enabled[k] or hi <= lo:
+                continue
+            self.active_time[k] += hi - lo
+            tau = self.active_time[k]
+            target = min(math.floor(t["rate"] * tau + 1e-9), t["capacity"])
+            new = target - self.emitted[k]
+            if new > 0:
+                first = self.emitted[k]
+                age = tau - (first + 1) / t["rate"] + (time - hi)
+                self._emit(k, self.nozzle_start[k], self.nozzle_count[k], first, new, age, 1.0 / t["rate"])
+                self.emitted[k] = target
+                added += new
+        return added
+
+    @ti.kernel
+    def _emit(self, k: ti.i32, start: ti.i32, points: ti.i32, first: ti.i32, count: ti.i32,
+              age: ti.f32, interval: ti.f32):
+        n0 = self.particles.n[None]
+        u = self.velocity[k]
+        for q in range(count):
+            s = n0 + q
+            self.particles.x[s] = self.nozzle[start + (first + q) % points] + (age - q * interval) * u
+            self.particles.v[s] = u
+            self.particles.density[s] = self.rest_density
+            self.particles.pressure[s] = 0.0
+        self.particles.n[None] = n0 + count

@@ -1,0 +1,39 @@
+"""Sums over the rest lattice, computed once on the host: the calibrations that make rest states exact.
+
+The fluid starts on a cubic lattice of spacing Δx, and a particle's SPH sums there are not their
+integrals (at h = 2Δx the poly6 density sum overshoots by 1.5% in 2D). Masses, boundary volumes and
+PBF's constraint scale are therefore taken from the lattice itself, for whichever kernel a solver uses.
+"""
+import math
+
+import numpy as np
+
+from .kernels import coefficients
+
+
+def offsets(dim: int, spacing: float, h: float, layer: bool = False) -> np.ndarray:
+    """Lattice points within h of the origin (the origin included); `layer`: only those of the
+    (dim−1)-dimensional layer through the origin, normal to y (a flat wall of boundary particles)."""
+    reach = int(math.ceil(h / spacing))
+    axis = np.arange(-reach, reach + 1) * spacing
+    pts = np.stack(np.meshgrid(*[axis] * dim, indexing="ij"), -1).reshape(-1, dim)
+    if layer:
+        pts = pts[pts[:, 1] == 0.0]
+    return pts[(pts**2).sum(1) < h * h]
+
+
+def poly6_host(dim: int, h: float):
+    """kernels.py's poly6 as a numpy function of r (for the sums here)."""
+    c = coefficients(dim, h)["poly6"]
+    return lambda r: c * np.clip(h * h - np.asarray(r) ** 2, 0.0, None) ** 3
+
+
+def lattice_sum(dim: int, spacing: float, h: float, w, layer: bool = False) -> float:
+    """Σ_j W(|x_j|) over the lattice (or the flat layer) around a particle, itself included."""
+    return float(w(np.linalg.norm(offsets(dim, spacing, h, layer), axis=1)).sum())
+
+
+def lattice_mass(rest_density: float, spacing: float, dim: int, h: float, w) -> float:
+    """The mass that gives exactly ρ0 inside the lattice for the kernel w (solvers/base.py does the
+    same for poly6)."""
+    return rest_density / lattice_sum(dim, spacing, h, w)

@@ -1,0 +1,36 @@
+"""Everything the fluid cannot enter: the container walls, the obstacles, and (with
+`boundary.method = "particles"`) the boundary particles that sample both.
+
+Solvers hold this as `walls`: `apply(x, v)` is the hard wall every solver applies to the positions it
+integrates (obstacles first, then the container, so nothing ends outside the box), and `particles` is
+the BoundaryParticles set, or None with `boundary.method = "reflect"`; a solver adds the boundary's
+share to its sums under `ti.static(self.walls.has_particles)`.
+"""
+import taichi as ti
+
+from .boundary_particles import BoundaryParticles
+from .boundary import ReflectWalls
+from .obstacles import Obstacles
+
+
+@ti.data_oriented
+class Solids:
+    def __init__(self, config: dict, margin: float):
+        dom, bnd = config["domain"], config["boundary"]
+        self.container = ReflectWalls(dom["lower"], dom["upper"], margin, bnd["restitution"])
+        self.restitution = self.container.restitution
+        self.obstacles = Obstacles(config["obstacle"], dom, margin, self.restitution)
+        self.friction = ti.field(ti.f32, ())
+        self.friction[None] = bnd["friction"]
+        self.has_particles = bnd["method"] == "particles"
+        self.particles = BoundaryParticles(config, self.friction) if self.has_particles else None
+        # Runtime parameters, by config key (the window's sliders).
+        self.live = {"boundary.restitution": self.restitution}
+        if self.has_particles:
+            self.live["boundary.friction"] = self.friction
+
+    @ti.func
+    def apply(self, x, v):
+        if ti.static(len(self.obstacles.shapes) > 0):
+            x, v = self.obstacles.apply(x, v)
+        return self.container.apply(x, v)
