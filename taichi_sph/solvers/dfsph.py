@@ -1,0 +1,310 @@
+"""`dfsph`: Divergence-Free SPH (Bender & Koschier 2015; 2017, Algorithms 1–3).
+
+Per step: non-pressure accelerations (gravity, viscosity, the mouse); a CFL-limited time step; the
+predicted velocity v* = v + Δt a; the density solve, which corrects v* until the density it predicts,
+ρ* = ρ + Δt Σ_j m_j (v_i − v_j)·∇W_ij, is ρ0 (mean compression below `dfsph.density_tolerance`); the
+positions x += Δt v*; the neighbourhoods, ρ and the factor α_i; then the divergence solve, which
+corrects v until Dρ/Dt = 0 (mean Δt (Dρ/Dt)/ρ0 below `dfsph.divergence_tolerance`).
+
+Both solves are Jacobi iterations on κ_i, the pressure over the density (p_i = κ_i ρ_i):
+κ_i += ω (ρ*_i − ρ0)/Δt² α_i and κ^v_i += ω (Dρ_i/Dt)/Δt α_i, with
+α_i = ρ_i / (|Σ_j m_j ∇W_ij|² + Σ_j |m_j ∇W_ij|²) the inverse of the diagonal, and each pass applies
+v_i −= Δt Σ_j m_j (κ_i/ρ_i + κ_j/ρ_j) ∇W_ij: pairwise antisymmetric, so momentum is conserved.
+As in Bender & Koschier's code, only compression is corrected (the increments are never negative, so a
+free surface is not pulled together), and a solve starts from half the κ its particle ended the last
+step with, where the particle is compressing again, else from zero. The pressure written out is
+p_i = ρ_i (κ_i + κ^v_i).
+
+Choices where the papers are silent or leave options:
+- The cubic spline kernel (cubic_spline.py), as in the papers; the mass makes ρ = ρ0 in the lattice.
+- Relaxed Jacobi, ω = ½ (as IISPH, Ihmsen et al. 2014). With boundary particles mirroring the pressure
+  (below) a particle next to a wall that is pushed off it compresses its neighbours more than it
+  relieves itself, and plain Jacobi (ω = 1) overshoots there every pass: measured, a tank at rest
+  then bounces on its floor, step after step, at 4 g. With ω = ½ it rests, with p = ρ0 g d.
+- The step is Δt = min over particles of the time in which a particle moving at |v_i| and accelerating
+  at |a_i| (non-pressure) covers cfl · Δx, capped by simulation.dt (and by Simulation.advance_to, so
+  that frames fall on their times). |a_i| counts, or a tank at rest would take one huge first step.
+- The divergence solve leaves out particles with fewer than ¾ of a lattice particle's neighbours (as
+  Bender & Koschier's code does): their divergence is the free surface, not compression.
+- Viscosity: the Monaghan (1992) form 2(d+2) ν Σ_j m ρ0/(ρ_i ρ_j) (v_ij·x_ij)/(|x_ij|² + 0.01h²)
+  ∇W_ij, symmetric in i and j (momentum), with ν = μ/ρ0 from `fluid.viscosity` (derived as for
+  muller03, an artificial viscosity α h c).
+- Boundary particles (Akinci): they add Ψ_b W_ib to ρ_i and act as fluid at rest density carrying the
+  fluid particle's own κ_i (pressure mirroring): v_i −= Δt 2κ_i/ρ_i Σ_b Ψ_b ∇W_ib; α_i counts that
+  push. Without mirroring a wall cannot hold up the fluid resting on it. `boundary.friction` scales
+  the viscosity against them (v_b = 0).
+"""
+import math
+
+import numpy as np
+import taichi as ti
+
+from .. import lattice
+from ..cubic_spline import CubicSpline, host_dw
+from .base import Solver
+
+MIN_DENSITY_ITERATIONS = 2  # Bender & Koschier: at least two, or the warm start is never corrected
+MIN_DIVERGENCE_ITERATIONS = 1
+OMEGA = 0.5  # Jacobi relaxation (see the docstring)
+WARM_START = 0.5
+NEIGHBOUR_FRACTION = 0.75
+
+
+@ti.data_oriented
+class DFSPH(Solver):
+    name = "dfsph"
+    adaptive = True
+    stats_columns = ("dt", "density_iterations", "density_residual", "divergence_iterations",
+                     "divergence_residual")
+
+    def __init__(self, particles, grid, kernels, walls, forcing, config: dict):
+        super().__init__(particles, grid, kernels, walls, forcing, config)
+        fluid, dfsph = config["fluid"], config["dfsph"]
+        dim, h, cap = self.dim, kernels.h, particles.capacity
+        self.spacing = float(fluid["spacing"])
+        self.W = CubicSpline(dim, h)
+        self.mass = lattice.lattice_mass(self.rest_density, self.spacing, dim, h, self.W.host_w)
+        # `simulation.dt` is the longest step; self.dt is the one the last step took.
+        self.dt_max = ti.field(ti.f32, ())
+        self.dt_cap = ti.field(ti.f32, ())  # Simulation.advance_to's limit, for exact frame times
+        self.dt_cap[None] = math.inf
+        self.viscosity = ti.field(ti.f32, ())
+        self.cfl = ti.field(ti.f32, ())
+        self.density_tolerance = ti.field(ti.f32, ())
+        self.divergence_tolerance = ti.field(ti.f32, ())
+        self.max_iterations = ti.field(ti.i32, ())
+        self.live.update({"simulation.dt": self.dt_max, "fluid.viscosity": self.viscosity,
+                          "dfsph.cfl": self.cfl, "dfsph.density_tolerance": self.density_tolerance,
+                          "dfsph.divergence_tolerance": self.divergence_tolerance,
+                          "dfsph.max_iterations": self.max_iterations})
+        self.set("simulation.dt", config["simulation"]["dt"])
+        self.set("fluid.viscosity", fluid["viscosity"])
+        for key in ("cfl", "density_tolerance", "divergence_tolerance", "max_iterations"):
+            self.set(f"dfsph.{key}", dfsph[key])
+        self.dt[None] = self.dt_max[None]
+        self.alpha = ti.field(ti.f32, cap)
+        self.neighbours = ti.field(ti.i32, cap)
+        self.grad_b = ti.Vector.field(dim, ti.f32, cap)  # Σ_b Ψ_b ∇W_ib: fixed while the solves run
+        self.kappa = ti.field(ti.f32, cap)  # κ applied this step so far (the next warm start)
+        self.kappa_v = ti.field(ti.f32, cap)
+        self.step_kappa = ti.field(ti.f32, cap)  # what the current pass applies
+        grid.carry(self.kappa)
+        grid.carry(self.kappa_v)
+        self.acc = ti.Vector.field(dim, ti.f32, cap)
+        self.residual = ti.field(ti.f32, ())
+        offsets = lattice.offsets(dim, self.spacing, h)
+        self.min_neighbours = int(NEIGHBOUR_FRACTION * len(offsets))
+        # Where α's denominator is a millionth of a lattice particle's (a particle all alone), α = 0.
+        r = np.linalg.norm(offsets, axis=1)
+        self.alpha_floor = 1e-6 * float(((self.mass * host_dw(dim, h, r)) ** 2).sum())
+        if walls.has_particles:
+            walls.particles.compute_volumes(self.W, "W", self.W.host_w, self.mass)
+        self._reset_stats()
+
+    # --- neighbour sums ------------------------------------------------------------------------
+    @ti.func
+    def _density_task(self, i, j, rij, r2, acc: ti.template()):
+        # acc: (ρ_i, neighbours, Σ_j |m ∇W_ij|², Σ_j m ∇W_ij)
+        g = self.mass * self.W.grad(rij, ti.sqrt(r2))
+        acc[0] += self.mass * self.W.W(r2)
+        acc[1] += 1.0
+        acc[2] += g.dot(g)
+        for a in ti.static(range(self.dim)):
+            acc[3 + a] += g[a]
+
+    @ti.func
+    def _boundary_task(self, i, b, rib, r2, acc: ti.template()):
+        # acc: (ρ_i's boundary share, neighbours, Σ_b Ψ_b ∇W_ib)
+        psi = self.walls.particles.psi[b]
+        g = psi * self.W.grad(rib, ti.sqrt(r2))
+        acc[0] += psi * self.W.W(r2)
+        acc[1] += 1.0
+        for a in ti.static(range(self.dim)):
+            acc[2 + a] += g[a]
+
+    @ti.func
+    def _divergence_task(self, i, j, rij, r2, acc: ti.template()):
+        v = ti.static(self.particles.v)
+        acc += self.mass * (v[i] - v[j]).dot(self.W.grad(rij, ti.sqrt(r2)))
+
+    @ti.func
+    def _pressure_task(self, i, j, rij, r2, acc: ti.template()):
+        k, rho = ti.static(self.step_kappa, self.particles.density)
+        acc += self.mass * (k[i] / rho[i] + k[j] / rho[j]) * self.W.grad(rij, ti.sqrt(r2))
+
+    @ti.func
+    def _viscosity_task(self, i, j, rij, r2, acc: ti.template()):
+        v, rho = ti.static(self.particles.v, self.particles.density)
+        h = self.kernels.h
+        vr = (v[i] - v[j]).dot(rij) / (r2 + 0.01 * h * h)
+        acc += (self.mass * self.rest_density / (rho[i] * rho[j]) * vr) * self.W.grad(rij, ti.sqrt(r2))
+
+    @ti.func
+    def _boundary_viscosity_task(self, i, b, rib, r2, acc: ti.template()):
+        h = self.kernels.h
+        vr = self.particles.v[i].dot(rib) / (r2 + 0.01 * h * h)
+        acc += (self.walls.particles.psi[b] / self.particles.density[i] * vr) * self.W.grad(rib, ti.sqrt(r2))
+
+    # --- parts of the step ---------------------------------------------------------------------
+    @ti.func
+    def compute_density_alpha(self):
+        for i in range(self.particles.n[None]):
+            acc = ti.Vector.zero(ti.f32, 3 + self.dim)
+            self.grid.for_each_neighbor(i, self.particles.x[i], self._density_task, acc)
+            rho, count = acc[0], acc[1]
+            grad = ti.Vector([acc[3 + a] for a in ti.static(range(self.dim))])
+            push = grad  # how κ_i moves particle i: the boundary counts twice (mirrored κ)
+            if ti.static(self.walls.has_particles):
+                b = ti.Vector.zero(ti.f32, 2 + self.dim)
+                self.walls.particles.for_each_neighbor(i, self.particles.x[i], self._boundary_task, b)
+                gb = ti.Vector([b[2 + a] for a in ti.static(range(self.dim))])
+                rho += b[0]
+                count += b[1]
+                grad += gb
+                push += 2.0 * gb
+                self.grad_b[i] = gb
+            self.particles.density[i] = rho
+            self.neighbours[i] = ti.cast(count, ti.i32)
+            denom = ti.max(push.dot(grad), 0.0) + acc[2]
+            self.alpha[i] = rho / denom if denom > self.alpha_floor else 0.0
+
+    @ti.kernel
+    def _prepare(self):
+        """Non-pressure accelerations, the CFL step, and v* = v + Δt a."""
+        nu = self.viscosity[None] / self.rest_density
+        g = self.gravity[None]
+        c = 2.0 * (self.dim + 2) * nu
+        friction = self.walls.friction[None]
+        reach = self.cfl[None] * self.spacing
+        self.dt[None] = ti.min(self.dt_max[None], self.dt_cap[None])
+        for i in range(self.particles.n[None]):
+            x, v = self.particles.x[i], self.particles.v[i]
+            visc = ti.Vector.zero(ti.f32, self.dim)
+            self.grid.for_each_neighbor(i, x, self._viscosity_task, visc)
+            if ti.static(self.walls.has_particles):
+                if friction > 0.0:
+                    vb = ti.Vector.zero(ti.f32, self.dim)
+                    self.walls.particles.for_each_neighbor(i, x, self._boundary_viscosity_task, vb)
+                    visc += friction * vb
+            a = g + c * visc + self.forcing.acceleration(x, v)
+            self.acc[i] = a
+            # The time in which |v| t + |a| t² = cfl Δx: the positive root, written without cancellation.
+            s, an = v.norm(), a.norm()
+            ti.atomic_min(self.dt[None], 2.0 * reach / (s + ti.sqrt(s * s + 4.0 * an * reach)))
+        for i in range(self.particles.n[None]):
+            self.particles.v[i] += self.dt[None] * self.acc[i]
+
+    @ti.func
+    def apply_pressure(self):
+        dt = self.dt[None]
+        for i in range(self.particles.n[None]):
+            dv = ti.Vector.zero(ti.f32, self.dim)
+            self.grid.for_each_neighbor(i, self.particles.x[i], self._pressure_task, dv)
+            if ti.static(self.walls.has_particles):
+                dv += (2.0 * self.step_kappa[i] / self.particles.density[i]) * self.grad_b[i]
+            self.particles.v[i] -= dt * dv
+
+    @ti.func
+    def predicted_error(self, i, divergence: ti.template()):
+        """ρ*_i − ρ0 for the current velocities (density solve), or Δt Dρ_i/Dt (divergence solve,
+        zero for a particle short of neighbours)."""
+        drho = 0.0
+        self.grid.for_each_neighbor(i, self.particles.x[i], self._divergence_task, drho)
+        if ti.static(self.walls.has_particles):
+            drho += self.particles.v[i].dot(self.grad_b[i])  # the boundary is at rest
+        err = self.dt[None] * drho
+        if ti.static(divergence):
+            if self.neighbours[i] < self.min_neighbours:
+                err = 0.0
+        else:
+            err += self.particles.density[i] - self.rest_density
+        return err
+
+    @ti.kernel
+    def _warm_start(self, kappa: ti.template(), divergence: ti.template()):
+        for i in range(self.particles.n[None]):
+            k = 0.0
+            if self.predicted_error(i, divergence) > 0.0:
+                k = WARM_START * kappa[i]
+            kappa[i] = k
+            self.step_kappa[i] = k
+        self.apply_pressure()
+
+    @ti.kernel
+    def _iteration(self, kappa: ti.template(), divergence: ti.template()):
+        """One Jacobi pass: the residual of the current velocities, then their correction."""
+        dt = self.dt[None]
+        self.residual[None] = 0.0
+        for i in range(self.particles.n[None]):
+            err = ti.max(self.predicted_error(i, divergence), 0.0)
+            self.residual[None] += err
+            k = OMEGA * err / (dt * dt) * self.alpha[i]  # κ: (ρ* − ρ0)/Δt² α; κ^v: (Dρ/Dt)/Δt α
+            self.step_kappa[i] = k
+            kappa[i] += k
+        self.apply_pressure()
+
+    @ti.kernel
+    def _advect(self):
+        dt = self.dt[None]
+        for i in range(self.particles.n[None]):
+            x, v = self.particles.x[i] + dt * self.particles.v[i], self.particles.v[i]
+            self.particles.x[i], self.particles.v[i] = self.walls.apply(x, v)
+        self.grid.build()
+        self.compute_density_alpha()
+
+    @ti.kernel
+    def _write_pressure(self):
+        for i in range(self.particles.n[None]):
+            self.particles.pressure[i] = self.particles.density[i] * (self.kappa[i] + self.kappa_v[i])
+
+    def _solve(self, kappa, divergence: bool, tolerance_field, least: int) -> tuple[int, float]:
+        """Warm start, then iterate until the mean residual (relative to ρ0) is below the tolerance."""
+        self._warm_start(kappa, divergence)
+        n = max(self.particles.count, 1)
+        tolerance, most = float(tolerance_field[None]), int(self.max_iterations[None])
+        it = 0
+        while True:
+            self._iteration(kappa, divergence)
+            it += 1
+            err = float(self.residual[None]) / (n * self.rest_density)
+            if (err <= tolerance and it >= least) or it >= most:
+                return it, err
+
+    def step(self):
+        self._prepare()
+        it, err = self._solve(self.kappa, False, self.density_tolerance, MIN_DENSITY_ITERATIONS)
+        self._advect()
+        it_v, err_v = self._solve(self.kappa_v, True, self.divergence_tolerance, MIN_DIVERGENCE_ITERATIONS)
+        self._write_pressure()
+        s = self._stats
+        s["steps"] += 1
+        s["density_iterations"] += it
+        s["divergence_iterations"] += it_v
+        s["density_residual"] = max(s["density_residual"], err)
+        s["divergence_residual"] = max(s["divergence_residual"], err_v)
+
+    @ti.kernel
+    def _refresh(self):
+        for i in range(self.particles.n[None], self.particles.capacity):
+            self.kappa[i] = 0.0  # slots an emitter will fill start without a warm start
+            self.kappa_v[i] = 0.0
+        self.grid.build()
+        self.compute_density_alpha()
+
+    def refresh(self):
+        self._refresh()
+
+    def _reset_stats(self):
+        self._stats = {"steps": 0, "density_iterations": 0, "divergence_iterations": 0,
+                       "density_residual": 0.0, "divergence_residual": 0.0}
+
+    def stats(self) -> dict:
+        """Mean iterations per step and the largest final residual over the steps since the last call,
+        and the last step's dt."""
+        s, steps = self._stats, max(self._stats["steps"], 1)
+        out = {"dt": float(self.dt[None]),
+               "density_iterations": s["density_iterations"] / steps,
+               "divergence_iterations": s["divergence_iterations"] / steps,
+               "density_residual": s["density_residual"], "divergence_residual": s["divergence_residual"]}
+        self._reset_stats()
+        return out
