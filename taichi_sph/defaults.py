@@ -102,30 +102,34 @@ def muller03_stability_bound(config: dict) -> tuple[float, str]:
 
 
 # --- pbf -------------------------------------------------------------------------------------------
-# PBF is unconditionally stable in the usual sense (positions are projected, not integrated from
-# forces); what bounds its step is the neighbour search, done once per step on predicted positions:
-# a particle must not travel more than a fraction of h in a step, or the constraints miss the
-# neighbours it runs into. PBF_CFL is that fraction at v_ref (measured: see README, Solvers).
-PBF_CFL = 1.0
-# Interactive scenes run at 60 frames/s: the derived step is 1/(60 n) s, the fewest substeps n that
-# keep dt within DT_SAFETY of the bound, so a frame is a whole number of steps.
+# PBF projects positions instead of integrating stiff forces, so no sound speed bounds its step; what
+# does is the neighbour search, done once per step on predicted positions, and the Jacobi iterations:
+# a particle must not travel so far in a step that the constraints miss the neighbours it runs into,
+# and the compression a step's gravity adds grows as dt². PBF_CFL is the edge as a fraction of h/v_ref,
+# measured on the 2D dam break at 4 iterations (README, Solvers): stable at 0.59 h/v_ref (1/480 s),
+# diverging at 0.79 (1/360 s, before pbf.py limited λ). The derived step is DT_SAFETY of it, as for
+# muller03: there a tank at rest is compressed by less than 1% on average and 3% at most.
+PBF_CFL = 0.6
+# Interactive scenes run at 60 frames/s: derived PBF and DFSPH steps are 1/(60 n) s, the fewest
+# substeps n within the safety factor, so that a frame is a whole number of steps.
 FRAME_RATE = 60.0
 VORTICITY_FACTOR = 0.02
 
 
-def frame_substep(bound: float) -> float:
-    n = max(1, math.ceil(1.0 / (FRAME_RATE * DT_SAFETY * bound) - 1e-9))
+def frame_substep(dt: float) -> float:
+    """The longest 1/(60 n) s that is at most dt."""
+    n = max(1, math.ceil(1.0 / (FRAME_RATE * dt) - 1e-9))
     return round_sig(1.0 / (FRAME_RATE * n), 6)
 
 
 def pbf_stability_bound(config: dict) -> tuple[float, str]:
     h, v = config["fluid"]["smoothing_radius"], reference_speed(config)
     bound = PBF_CFL * h / v
-    return bound, f"{PBF_CFL:g} h/v_ref = {h:.4g}/{v:.4g}: a particle must move less than h per step"
+    return bound, f"{PBF_CFL:g} h/v_ref = {PBF_CFL:g} × {h:.4g}/{v:.4g}, where the 2D dam break diverges"
 
 
 def pbf_reference_step(config: dict) -> float:
-    """The step at which `pbf.scorr_k` means what it says (DT_SAFETY of the bound, unrounded)."""
+    """The step at which `pbf.scorr_k` means what it says: the derived one, before rounding."""
     return DT_SAFETY * pbf_stability_bound(config)[0]
 
 
@@ -134,16 +138,28 @@ def derive_pbf(config: dict, missing: set) -> None:
     if "pbf.vorticity" in missing:
         pbf["vorticity"] = round_sig(VORTICITY_FACTOR * reference_speed(config))
     if "simulation.dt" in missing:
-        sim["dt"] = frame_substep(pbf_stability_bound(config)[0])
+        sim["dt"] = frame_substep(pbf_reference_step(config))
 
 
 # --- dfsph -----------------------------------------------------------------------------------------
-# DFSPH chooses each step by the CFL condition (dfsph.cfl); simulation.dt is only the longest step.
-# Pressure is implicit, so what remains explicit is viscosity: its diffusion limit is the bound.
+# DFSPH chooses each step by the CFL condition (dfsph.cfl); simulation.dt is the longest step it may
+# take, derived as the CFL step at v_ref. Pressure is implicit, so no sound speed bounds the step;
+# what does is the density solve: each step it rebuilds half the pressure (its warm start is half),
+# and Jacobi's iterations grow as dt². DFSPH_MAX_STEP is where, in a tank at rest (2D, 40 particles
+# deep), it stops converging within dfsph.max_iterations: 0.29 h/v_ref rests (42 iterations a step),
+# 0.5 h/v_ref jitters (62, and 0.15 m/s), 0.78 h/v_ref bounces at 9 m/s.
+DFSPH_MAX_STEP = 0.5
+
+
 def dfsph_stability_bound(config: dict) -> tuple[float, str]:
+    h, v = config["fluid"]["smoothing_radius"], reference_speed(config)
+    bound = DFSPH_MAX_STEP * h / v
+    how = f"{DFSPH_MAX_STEP:g} h/v_ref = {DFSPH_MAX_STEP:g} × {h:.4g}/{v:.4g}, where the density solve stops " \
+          f"converging"
     visc = viscous_limit(config)
-    return visc, f"0.125 h² ρ0/μ = {visc:.4g}, the viscous diffusion limit (the CFL condition is " \
-                 f"applied every step)"
+    if visc < bound:
+        return visc, f"0.125 h² ρ0/μ = {visc:.4g}, the viscous diffusion limit"
+    return bound, how
 
 
 def derive_dfsph(config: dict, missing: set) -> None:
@@ -151,10 +167,8 @@ def derive_dfsph(config: dict, missing: set) -> None:
     if "fluid.viscosity" in missing:
         fluid["viscosity"] = derive_viscosity(config)
     if "simulation.dt" in missing:
-        bound = dfsph_stability_bound(config)[0]
-        if not math.isfinite(bound):
-            bound = 1.0 / (FRAME_RATE * DT_SAFETY)
-        sim["dt"] = frame_substep(bound)
+        cfl_step = config["dfsph"]["cfl"] * fluid["spacing"] / reference_speed(config)
+        sim["dt"] = frame_substep(min(cfl_step, dfsph_stability_bound(config)[0]))
 
 
 # Per solver: the function that fills its scale-dependent defaults, and its stability bound.

@@ -100,7 +100,9 @@ PARAMS: list[Param] = [
     # --- simulation -------------------------------------------------------------------------
     P("simulation.dim", "choice", 2, "spatial dimension", choices=(2, 3)),
     P("simulation.solver", "choice", "muller03", "the SPH method", choices=SOLVER_NAMES),
-    P("simulation.dt", "float", DERIVED, "time step; derived: 0.4 of the stability bound", "s",
+    P("simulation.dt", "float", DERIVED,
+      "time step (`dfsph`: the longest; its CFL condition picks each); derived: muller03 0.4 of the "
+      "stability bound, pbf and dfsph a whole number of steps per 1/60 s (defaults.py)", "s",
       lo=0.0, lo_open=True, live=True),
     P("simulation.duration", "float", 2.0, "simulated time that `run` covers", "s",
       lo=0.0, lo_open=True),
@@ -143,6 +145,10 @@ PARAMS: list[Param] = [
     P("pbf.relaxation", "float", 0.01,
       "ε in λ = −C/(Σ|∇C|² + ε), as a fraction of Σ|∇C|² in the rest lattice: softens the constraint "
       "of a particle with few neighbours", lo=0.0, lo_open=True, live=True, slider=(0.001, 1.0)),
+    P("pbf.cohesion", "float", 0.3,
+      "how much of a density deficit the constraint corrects (compression is corrected in full): 1 is "
+      "the paper's two-sided constraint (surface tension), 0 one-sided (a quiet surface, spray)",
+      lo=0.0, hi=1.0, live=True, slider=(0.0, 1.0)),
     P("pbf.scorr_k", "float", 0.1,
       "k of the artificial pressure s_corr = −k (W(r)/W(Δq))^n, as the compression it stands for",
       lo=0.0, live=True, slider=(0.0, 0.5)),

@@ -54,7 +54,7 @@ class Outputs:
         for folder, wanted in (("frames", output["frames"]), ("states", output["states"])):
             if wanted:
                 os.makedirs(os.path.join(out, folder), exist_ok=True)
-        self.stats = files.StatsWriter(os.path.join(out, "stats.csv"), STATS_COLUMNS)
+        self.stats = files.StatsWriter(os.path.join(out, "stats.csv"), STATS_COLUMNS + sim.stats_columns)
         self.frames = 0
 
     def frame(self, index: int, stats: dict):
@@ -92,11 +92,11 @@ def run(cfg, out: str, arch: str, quiet: bool = False) -> int:
     total = cfg["simulation"]["steps"]
     try:
         for index, step in enumerate(schedule):
-            sim.advance(step - sim.step_count)
+            sim.advance_until(step, index / cfg["render"]["fps"])
             outputs.frame(index, sim.check())
             if not quiet:
                 _progress(sim, total, started)
-        sim.advance(total - sim.step_count)
+        sim.advance_until(total, cfg["simulation"]["duration"])
         sim.check()
     except Diverged as e:
         status, code, message = "diverged", e.exit_code, str(e)

@@ -1,21 +1,38 @@
-"""What must hold for the muller03 solver: momentum, containment, hydrostatics, in 2D and 3D."""
+"""What must hold for every solver: momentum, containment; and muller03's hydrostatics, in 2D and 3D."""
 import math
 
 import numpy as np
 import pytest
 
+from taichi_sph.config import resolve
 from taichi_sph.kernels import coefficients
 
 from scenes import scene, simulation
 
+SOLVERS = ("muller03", "pbf", "dfsph")
+# How much of the impulse the particles exchanged may be left over in the total momentum. muller03 and
+# dfsph exchange pairwise-antisymmetric forces: what is left is f32 round-off. pbf's corrections are
+# pairwise antisymmetric too, over the pairs the grid finds; but it finds them once per step (as the
+# paper does), so a pair at distance ≈ h that the corrections move across a cell boundary is seen from
+# one side only, and its tiny ∇W there is not returned: measured 4e-6 in 2D. (Its vorticity
+# confinement is an external force and is switched off here.)
+MOMENTUM_DRIFT = {"muller03": 1e-6, "dfsph": 1e-6, "pbf": 2e-5}
 
-def blob(dim):
-    """A disturbed blob in zero gravity, far from every wall."""
+
+def blob_raw(dim, solver="muller03"):
     lo, hi = [0.4] * dim, [0.6] * dim
     spacing = 0.01 if dim == 2 else 0.02
     raw = scene(dim, [{"lower": lo, "upper": hi}], simulation__gravity=[0.0] * dim,
-                fluid__spacing=spacing, domain__upper=[1.0] * dim)
-    sim = simulation(raw)
+                fluid__spacing=spacing, domain__upper=[1.0] * dim, simulation__solver=solver)
+    if solver == "pbf":
+        raw["pbf"] = {"vorticity": 0.0}
+    return raw
+
+
+def blob(dim, solver="muller03"):
+    """A disturbed blob in zero gravity, far from every wall."""
+    spacing = 0.01 if dim == 2 else 0.02
+    sim = simulation(blob_raw(dim, solver))
     rng = np.random.default_rng(dim)
     x0, v0 = sim.initial
     x0 = x0 + rng.uniform(-0.25, 0.25, x0.shape).astype(np.float32) * spacing
@@ -25,15 +42,17 @@ def blob(dim):
     return sim
 
 
+@pytest.mark.parametrize("solver", SOLVERS)
 @pytest.mark.parametrize("dim", [2, 3])
-def test_momentum_is_conserved(dim):
+def test_momentum_is_conserved(dim, solver):
     # Newton's third law: the pair forces cancel, so with no gravity and no wall touched the total
-    # momentum stays what it was, up to float round-off.
-    sim = blob(dim)
+    # momentum stays what it was, up to float round-off (MOMENTUM_DRIFT). Every solver covers the
+    # time muller03 covers in 200 steps.
+    sim = blob(dim, solver)
     m = sim.solver.mass
     v0 = sim.initial[1].astype(np.float64)
     p0 = m * v0.sum(0)
-    sim.advance(200)
+    sim.advance_to(200 * resolve(blob_raw(dim), source="<test>")["simulation"]["dt"])
     state = sim.state()
     v1 = state["v"].astype(np.float64)
     x = state["x"]
@@ -43,23 +62,27 @@ def test_momentum_is_conserved(dim):
     assert impulse > 0.5 * m * np.abs(v0).sum()
     # ...and they summed to nothing: the drift is a millionth of the impulse they exchanged.
     drift = np.abs(m * v1.sum(0) - p0).max()
-    assert drift < 1e-6 * impulse, (drift, impulse)
+    assert drift < MOMENTUM_DRIFT[solver] * impulse, (drift, impulse)
 
 
+@pytest.mark.parametrize("solver", SOLVERS)
 @pytest.mark.parametrize("dim,steps", [(2, 4000), (3, 1500)])
-def test_violent_splash_stays_in_the_box(dim, steps):
-    # A block thrown at a corner at 4 m/s, under gravity, for thousands of steps.
+def test_violent_splash_stays_in_the_box(dim, steps, solver):
+    # A block thrown at a corner at 4 m/s, under gravity, for thousands of muller03 steps (the other
+    # solvers cover the same time, in their own steps).
     up = [1.0, 0.6, 0.5][:dim]
     block = {"lower": [0.5 * u for u in up], "upper": [0.5 * u + 0.15 for u in up],
              "velocity": [4.0, 3.0, -2.0][:dim]}
     spacing = 0.006 if dim == 2 else 0.015
-    sim = simulation(scene(dim, [block], fluid__spacing=spacing, domain__upper=up,
-                           boundary__restitution=0.8))
+    raw = scene(dim, [block], fluid__spacing=spacing, domain__upper=up, boundary__restitution=0.8)
+    duration = steps * resolve(raw, source="<test>")["simulation"]["dt"]
+    raw["simulation"]["solver"] = solver
+    sim = simulation(raw)
     lower, upper = np.array([0.0] * dim), np.array(up)
     travelled = 0.0
     start = sim.state()["x"]
-    for _ in range(steps // 100):
-        sim.advance(100)
+    for k in range(steps // 100):
+        sim.advance_to((k + 1) * duration / (steps // 100))
         sim.check()  # raises Diverged on a non-finite value or a particle outside
         x = sim.state()["x"]
         assert len(x) == len(start), "a particle was lost"

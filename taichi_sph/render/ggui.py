@@ -11,6 +11,7 @@ import tempfile
 import taichi as ti
 
 from . import colormap
+from .obstacles import ObstacleView
 
 BACKGROUND = (0.06, 0.07, 0.10)
 BOX_COLOR = (0.55, 0.60, 0.70)
@@ -70,6 +71,7 @@ class ParticleView:
         self.box = ti.Vector.field(self.dim, ti.f32, 24 if self.dim == 3 else 8)
         self.box.from_numpy(_box_edges(self.lower, self.upper, self.dim))
         self.box_px = ti.Vector.field(2, ti.f32, 8)
+        self.obstacles = ObstacleView(self)
 
     # --- 3D camera -----------------------------------------------------------------------------
     def orbit(self, azimuth: float, elevation: float, distance_scale: float = 1.0):
@@ -141,6 +143,7 @@ class ParticleView:
             self._box_to_canvas()
             canvas.lines(self.box_px, width=1.5 / self.height, color=BOX_COLOR)
             canvas.circles(self.pos, radius=self.radius, per_vertex_color=self.color)
+            self.obstacles.draw(canvas=canvas)
         else:
             scene = window.get_scene()
             scene.set_camera(self.camera)
@@ -150,6 +153,7 @@ class ParticleView:
             scene.lines(self.box, width=1.5, color=BOX_COLOR)
             scene.particles(self.particles.x, radius=self.radius, per_vertex_color=self.color,
                             index_count=n)
+            self.obstacles.draw(scene=scene)
             canvas.scene(scene)
 
     def _box_to_canvas(self):

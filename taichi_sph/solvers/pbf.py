@@ -12,8 +12,12 @@ Choices where the paper is silent:
 - Masses and scales come from the rest lattice (lattice.py): m makes ρ = ρ0 there, and ε and s_corr
   are given relative to S0 = Σ_k |∇_k C_i|² of a lattice particle, so that `pbf.relaxation` and
   `pbf.scorr_k` mean the same at every resolution (s_corr = −k (…)^n / S0 is the λ of a compression k).
-- The constraint is one-sided, C_i = max(ρ_i/ρ0 − 1, 0): a free-surface particle with missing
-  neighbours is not pulled inwards (that pull is the tensile instability, and clumps the surface).
+- A density deficit is corrected only in part: C_i = ρ_i/ρ0 − 1 where ρ_i > ρ0, `pbf.cohesion` times
+  that where it is less. The paper's two-sided constraint (cohesion 1) pulls a free-surface particle
+  towards its neighbours, which holds sheets and jets together (surface tension), but in a tank at
+  rest it clumps the surface and shakes the bulk (measured: particles at 0.9 m/s, 16% compression);
+  one-sided (0) rests quietly but turns every splash into spray. 0.3 keeps both (tank: 0.1 m/s, 4%).
+  Boundary particles only push: a wall answers a pull with nothing, so fluid does not hang from it.
 - The pressure written out is the one the corrections stand for: Δp = −Δt² ∇p/ρ0 gives
   p_i = −ρ0 Σ_iterations λ_i / Δt².
 - Boundary particles (Akinci): they add to ρ_i and to ∇_i C_i, and mirror λ_i, as a layer of fluid
@@ -32,6 +36,9 @@ from ..kernels import coefficients
 from .base import Solver
 
 
+MAX_CORRECTION = 0.1
+
+
 @ti.data_oriented
 class PBF(Solver):
     name = "pbf"
@@ -48,20 +55,25 @@ class PBF(Solver):
         self.scorr_k = ti.field(ti.f32, ())
         self.vorticity = ti.field(ti.f32, ())
         self.xsph = ti.field(ti.f32, ())
+        self.cohesion = ti.field(ti.f32, ())
         self.scorr_scale = ti.field(ti.f32, ())
         self.dt_ref = pbf_reference_step(config)
         self.live.update({"pbf.iterations": self.iterations, "pbf.relaxation": self.relaxation,
                           "pbf.scorr_k": self.scorr_k, "pbf.vorticity": self.vorticity,
-                          "pbf.xsph": self.xsph})
-        for key in ("iterations", "relaxation", "scorr_k", "vorticity", "xsph"):
+                          "pbf.xsph": self.xsph, "pbf.cohesion": self.cohesion})
+        for key in ("iterations", "relaxation", "cohesion", "scorr_k", "vorticity", "xsph"):
             self.set(f"pbf.{key}", pbf[key])
-        self.x_old = ti.Vector.field(dim, ti.f32, cap)  # positions at the start of the step
-        grid.carry(self.x_old)
+        # Everything that moved a particle after the prediction (corrections, walls): v = v* + disp/Δt.
+        # The same as (x_new − x_old)/Δt, without subtracting two nearly equal positions in f32, so that
+        # the pairwise-antisymmetric corrections cancel in the momentum to round-off.
+        self.disp = ti.Vector.field(dim, ti.f32, cap)
+        grid.carry(self.disp)
         self.lam = ti.field(ti.f32, cap)
         self.lam_sum = ti.field(ti.f32, cap)
         self.dp = ti.Vector.field(dim, ti.f32, cap)
         self.omega = ti.Vector.field(1 if dim == 2 else 3, ti.f32, cap)  # ω: a scalar in 2D
         self.v_new = ti.Vector.field(dim, ti.f32, cap)
+        self.grad_b = ti.Vector.field(dim, ti.f32, cap)  # the boundary's share of ∇_i C_i
         if walls.has_particles:
             walls.particles.compute_volumes(kernels, "poly6", lattice.poly6_host(dim, h), self.mass)
 
@@ -80,15 +92,21 @@ class PBF(Solver):
 
     @ti.func
     def _constraint_task(self, i, j, rij, r2, acc: ti.template()):
-        # acc: (Σ_j |∇_j C_i|², ∇_i C_i); the j = i term has ∇W = 0.
+        # acc: (ρ_i, Σ_j |∇_j C_i|², ∇_i C_i); the j = i term has ∇W = 0.
         g = (self.mass / self.rest_density) * self.kernels.spiky_grad(rij, ti.sqrt(r2))
-        acc[0] += g.dot(g)
+        acc[0] += self.mass * self.kernels.poly6(r2)
+        acc[1] += g.dot(g)
         for a in ti.static(range(self.dim)):
-            acc[1 + a] += g[a]
+            acc[2 + a] += g[a]
 
     @ti.func
-    def _boundary_gradient_task(self, i, b, rib, r2, acc: ti.template()):
-        acc += (self.walls.particles.psi[b] / self.rest_density) * self.kernels.spiky_grad(rib, ti.sqrt(r2))
+    def _boundary_task(self, i, b, rib, r2, acc: ti.template()):
+        # acc: (ρ_i's boundary share, ∇_i C_i's boundary share)
+        psi = self.walls.particles.psi[b]
+        g = (psi / self.rest_density) * self.kernels.spiky_grad(rib, ti.sqrt(r2))
+        acc[0] += psi * self.kernels.poly6(r2)
+        for a in ti.static(range(self.dim)):
+            acc[1 + a] += g[a]
 
     @ti.func
     def _correction_task(self, i, j, rij, r2, acc: ti.template()):
@@ -104,45 +122,63 @@ class PBF(Solver):
         for i in range(self.particles.n[None]):
             x, v = self.particles.x[i], self.particles.v[i]
             v += dt * (g + self.forcing.acceleration(x, v))
-            self.x_old[i] = x
-            self.particles.x[i], _ = self.walls.apply(x + dt * v, v)
+            x = x + dt * v
+            xw, _ = self.walls.apply(x, v)
+            self.particles.x[i] = xw
             self.particles.v[i] = v
+            self.disp[i] = xw - x
             self.lam_sum[i] = 0.0
         self.grid.build()
 
     @ti.kernel
     def _project(self):
         eps = self.relaxation[None] * self.S0
+        cohesion = self.cohesion[None]
+        # |λ| ≤ λ_max: a λ that would move a particle more than about MAX_CORRECTION h means a
+        # constraint has failed (particles squeezed against a wall or on top of each other), and
+        # v = disp/Δt would launch it. Clamping λ, not Δp, keeps the corrections antisymmetric.
+        lam_max = MAX_CORRECTION * self.kernels.h / ti.sqrt(self.S0)
         for i in range(self.particles.n[None]):
-            acc = ti.Vector.zero(ti.f32, 1 + self.dim)
+            acc = ti.Vector.zero(ti.f32, 2 + self.dim)
             self.grid.for_each_neighbor(i, self.particles.x[i], self._constraint_task, acc)
-            grad_i = ti.Vector([acc[1 + a] for a in ti.static(range(self.dim))])
+            rho = acc[0]
+            grad_i = ti.Vector([acc[2 + a] for a in ti.static(range(self.dim))])
             if ti.static(self.walls.has_particles):
-                self.walls.particles.for_each_neighbor(i, self.particles.x[i], self._boundary_gradient_task, grad_i)
-            rho = self.density(i)
+                b = ti.Vector.zero(ti.f32, 1 + self.dim)
+                self.walls.particles.for_each_neighbor(i, self.particles.x[i], self._boundary_task, b)
+                gb = ti.Vector([b[1 + a] for a in ti.static(range(self.dim))])
+                rho += b[0]
+                grad_i += gb
+                self.grad_b[i] = gb
             self.particles.density[i] = rho
-            c = ti.max(rho / self.rest_density - 1.0, 0.0)
-            self.lam[i] = -c / (grad_i.dot(grad_i) + acc[0] + eps)
+            c = rho / self.rest_density - 1.0
+            if c < 0.0:
+                c *= cohesion
+            self.lam[i] = ti.min(ti.max(-c / (grad_i.dot(grad_i) + acc[1] + eps), -lam_max), lam_max)
         for i in range(self.particles.n[None]):
             dp = ti.Vector.zero(ti.f32, self.dim)
             self.grid.for_each_neighbor(i, self.particles.x[i], self._correction_task, dp)
             if ti.static(self.walls.has_particles):
-                gb = ti.Vector.zero(ti.f32, self.dim)
-                self.walls.particles.for_each_neighbor(i, self.particles.x[i], self._boundary_gradient_task, gb)
-                dp += 2.0 * self.lam[i] * gb
+                # Mirrored: the wall answers with λ_i, but only pushes (fluid does not stick to it).
+                dp += 2.0 * ti.min(self.lam[i], 0.0) * self.grad_b[i]
             self.dp[i] = dp
         for i in range(self.particles.n[None]):
-            self.particles.x[i], _ = self.walls.apply(self.particles.x[i] + self.dp[i], self.particles.v[i])
+            x = self.particles.x[i] + self.dp[i]
+            xw, _ = self.walls.apply(x, self.particles.v[i])
+            self.particles.x[i] = xw
+            self.disp[i] += self.dp[i] + (xw - x)
             self.lam_sum[i] += self.lam[i]
 
     @ti.func
     def _vorticity_task(self, i, j, rij, r2, acc: ti.template()):
-        # acc: (ω_i, XSPH sum). ω_i = Σ_j V_j ∇_i W_ij × (v_j − v_i); XSPH: Σ_j V_j (v_j − v_i) W_ij.
-        vol = self.mass / self.particles.density[j]
+        # acc: (ω_i, XSPH sum). ω_i = Σ_j V_j ∇_i W_ij × (v_j − v_i); XSPH: Σ_j V_ij (v_j − v_i) W_ij
+        # with V_ij = 2m/(ρ_i + ρ_j), symmetric, so that XSPH exchanges momentum in equal parts.
+        rho = ti.static(self.particles.density)
+        vol = self.mass / rho[j]
         dv = self.particles.v[j] - self.particles.v[i]
         gw = self.kernels.spiky_grad(rij, ti.sqrt(r2))
         w = cross(gw, dv)
-        xs = vol * self.kernels.poly6(r2) * dv
+        xs = (2.0 * self.mass / (rho[i] + rho[j])) * self.kernels.poly6(r2) * dv
         for a in ti.static(range(w.n)):
             acc[a] += vol * w[a]
         for a in ti.static(range(self.dim)):
@@ -162,7 +198,7 @@ class PBF(Solver):
     def _finish(self):
         dt = self.dt[None]
         for i in range(self.particles.n[None]):
-            self.particles.v[i] = (self.particles.x[i] - self.x_old[i]) / dt
+            self.particles.v[i] += self.disp[i] / dt
             self.particles.pressure[i] = -self.rest_density * self.lam_sum[i] / (dt * dt)
         for i in range(self.particles.n[None]):
             self.particles.density[i] = self.density(i)
@@ -206,10 +242,10 @@ class PBF(Solver):
 @ti.func
 def cross(a, b):
     """a × b; in 2D the z-component, as a 1-vector."""
-    out = ti.Vector([a[0] * b[1] - a[1] * b[0]])
     if ti.static(a.n == 3):
-        out = a.cross(b)
-    return out
+        return a.cross(b)
+    else:
+        return ti.Vector([a[0] * b[1] - a[1] * b[0]])
 
 
 @ti.func
