@@ -103,7 +103,7 @@ class Emitters:
                 continue
             self.active_time[k] += hi - lo
             tau = self.active_time[k]
-            target = min(math.floor(t["rate"] * tau + 1e-9), t["capacity"])
+            target = min(math.floor(t["rate"] * tau + 1e-6), t["capacity"])  # f32 steps add up inexactly
             new = target - self.emitted[k]
             if new > 0:
                 first = self.emitted[k]

@@ -172,7 +172,7 @@ class Obstacles:
                 d = x - ti.Vector(s.center)
                 r = d.norm()
                 if r < s.radius:
-                    n = ti.Vector.unit(self.dim, 1)  # the centre itself: leave upwards
+                    n = ti.Vector.unit(self.dim, 1, ti.f32)  # the centre itself: leave upwards
                     if r > 1e-9 * s.radius:
                         n = d / r
                     x = ti.Vector(s.center) + s.radius * n

@@ -1,0 +1,137 @@
+"""The pbf and dfsph keys through the command line: derived steps, bounds, sections, stats.csv."""
+import csv
+import json
+import math
+
+import pytest
+
+from taichi_sph import defaults
+from taichi_sph.cli import main
+from taichi_sph.config import resolve
+from taichi_sph.errors import UserError
+
+from scenes import scene
+
+SCENE = """[simulation]
+solver = "{solver}"
+duration = 0.1
+
+[fluid]
+spacing = 0.02
+
+[domain]
+upper = [0.6, 0.4]
+
+[boundary]
+method = "particles"
+
+[[block]]
+lower = [0.0, 0.0]
+upper = [0.2, 0.2]
+
+[output]
+video = false
+"""
+
+
+def write(tmp_path, solver, extra=""):
+    path = tmp_path / f"{solver}.toml"
+    path.write_text(SCENE.format(solver=solver) + extra)
+    return str(path)
+
+
+@pytest.mark.parametrize("solver", ["pbf", "dfsph"])
+def test_derived_steps_divide_a_60_hz_frame_and_respect_the_bound(solver):
+    for height in (0.05, 0.5, 5.0):  # the same scene at three scales
+        raw = scene(2, [{"lower": [0.0, 0.0], "upper": [height, height]}], simulation__solver=solver,
+                    fluid__spacing=height / 20, domain__upper=[2 * height, 2 * height])
+        cfg = resolve(raw, source="<test>")
+        dt = cfg["simulation"]["dt"]
+        substeps = 1.0 / (60.0 * dt)
+        assert substeps == pytest.approx(round(substeps), rel=1e-5)
+        bound = defaults.STABILITY_BOUND[solver](cfg.values)[0]
+        assert dt <= defaults.DT_SAFETY * bound * (1 + 1e-9) or solver == "dfsph" and dt <= bound
+        if solver == "pbf":
+            assert "pbf.vorticity" in cfg.derived and cfg["pbf"]["vorticity"] > 0
+        else:
+            assert "fluid.viscosity" in cfg.derived
+
+
+@pytest.mark.parametrize("solver", ["pbf", "dfsph"])
+def test_a_step_above_the_bound_is_refused(solver, tmp_path, capsys):
+    path = write(tmp_path, solver)
+    assert main(["check", path, "--set", "simulation.dt=0.05"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"error: {path}: simulation.dt: ") and solver in err and "\n" not in err
+
+
+def test_check_shows_only_the_running_solvers_section(tmp_path, capsys):
+    for solver, shown, hidden in (("pbf", "[pbf]", "[dfsph]"), ("dfsph", "[dfsph]", "[pbf]"),
+                                  ("muller03", "stiffness", "[pbf]")):
+        assert main(["check", write(tmp_path, solver)]) == 0
+        out = capsys.readouterr().out
+        assert shown in out and hidden not in out
+
+
+def test_unknown_solver_keys_are_errors(tmp_path, capsys):
+    path = write(tmp_path, "pbf", "\n[pbf]\niteration = 3\n")
+    assert main(["check", path]) == 2
+    err = capsys.readouterr().err
+    assert "pbf.iteration" in err and "pbf.iterations" in err  # did you mean
+    with pytest.raises(UserError):
+        resolve(scene(2, [{"lower": [0, 0], "upper": [0.1, 0.1]}], dfsph__cfl=0.0), source="<test>")
+
+
+def test_dfsph_run_writes_its_iterations_and_keeps_frame_times(tmp_path):
+    out = tmp_path / "out"
+    assert main(["run", write(tmp_path, "dfsph"), "--out", str(out), "--quiet"]) == 0
+    with open(out / "stats.csv") as f:
+        rows = list(csv.DictReader(f))
+    for column in ("dt", "density_iterations", "density_residual", "divergence_iterations",
+                   "divergence_residual"):
+        assert column in rows[0]
+    later = rows[1:]
+    assert all(float(r["density_iterations"]) >= 2 and float(r["divergence_iterations"]) >= 1 for r in later)
+    assert all(float(r["density_residual"]) <= 1e-3 for r in later)  # converged to the tolerance
+    fps = 30.0
+    for k, r in enumerate(rows):  # frames at k / fps exactly, though the steps vary
+        assert float(r["time"]) == pytest.approx(k / fps, abs=1e-7)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "ok" and summary["sim_time"] == pytest.approx(0.1, abs=1e-7)
+
+
+def test_dfsph_steps_follow_the_cfl_condition():
+    # A block flying at 3 m/s in zero gravity: no acceleration, so each step is exactly the time it
+    # takes to cover cfl · Δx at 3 m/s, below simulation.dt (3 ms); at rest, simulation.dt itself.
+    from scenes import simulation
+
+    raw = scene(2, [{"lower": [0.1, 0.1], "upper": [0.2, 0.2], "velocity": [3.0, 0.0]}],
+                simulation__solver="dfsph", simulation__gravity=[0.0, 0.0], fluid__spacing=0.01,
+                domain__upper=[1.0, 0.4], simulation__dt=0.003)
+    sim = simulation(raw)
+    sim.advance(3)
+    assert sim.solver.stats()["dt"] == pytest.approx(0.4 * 0.01 / 3.0, rel=1e-3)
+    assert sim.time == pytest.approx(3 * 0.4 * 0.01 / 3.0, rel=1e-3)
+    sim.initial = (sim.initial[0], 0.0 * sim.initial[1])
+    sim.reset()
+    sim.advance(1)
+    assert sim.time == pytest.approx(0.003, rel=1e-6)
+
+
+def test_an_emitter_adds_a_particles_column(tmp_path):
+    extra = ('\n[[emitter]]\nposition = [0.4, 0.3]\ndirection = [0.0, -1.0]\nspeed = 1.0\nsize = 0.04\n'
+             'rate = 200.0\n')
+    out = tmp_path / "out"
+    assert main(["run", write(tmp_path, "pbf", extra), "--out", str(out), "--quiet"]) == 0
+    with open(out / "stats.csv") as f:
+        rows = list(csv.DictReader(f))
+    counts = [int(r["particles"]) for r in rows]
+    assert counts[0] == 100 and counts == sorted(counts)
+    assert counts[-1] - 100 == math.floor(200.0 * float(rows[-1]["time"]) + 1e-6)
+
+
+@pytest.mark.parametrize("solver", ["pbf", "dfsph"])
+def test_bench_runs_every_solver(solver, tmp_path, capsys):
+    assert main(["bench", write(tmp_path, solver), "--steps", "5", "--warmup", "2", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["solver"] == solver and result["particle_steps_per_second"] > 0
