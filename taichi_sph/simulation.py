@@ -71,7 +71,8 @@ class Simulation:
         dt = float(self.solver.dt[None])
         while t - self.time > 1e-6 * dt:
             remaining = t - self.time
-            self.solver.dt_cap[None] = remaining / math.ceil(remaining / dt - 1e-6)
+            # Land on t without a sliver of a last step: near the end, split what is left in two.
+            self.solver.dt_cap[None] = remaining if remaining <= dt or remaining > 2 * dt else remaining / 2
             self.advance(1)
             dt = float(self.solver.dt[None])
         self.solver.dt_cap[None] = math.inf

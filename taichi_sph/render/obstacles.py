@@ -58,6 +58,22 @@ def triangles(tables: list, dim: int) -> np.ndarray:
     return np.concatenate(parts).astype(np.float32) if parts else np.zeros((0, dim), np.float32)
 
 
+def normals(tables: list) -> np.ndarray:
+    """3D: the outward normal at each vertex of `triangles` (faces of a box, radii of a sphere), so
+    that the scene's light shades them."""
+    parts = []
+    for t in tables:
+        if t["shape"] == "sphere":
+            parts.append((sphere_triangles(t["center"], t["radius"], 3) - t["center"]) / t["radius"])
+        else:
+            for axis in range(3):
+                for sign in (-1.0, 1.0):
+                    n = np.zeros(3)
+                    n[axis] = sign
+                    parts.append(np.tile(n, (6, 1)))
+    return np.concatenate(parts).astype(np.float32)
+
+
 class ObstacleView:
     def __init__(self, view):
         """`view`: the ParticleView whose frame the obstacles are drawn into."""
@@ -71,6 +87,9 @@ class ObstacleView:
             tris = (px / [view.width, view.height]).astype(np.float32)
         self.vertices = ti.Vector.field(tris.shape[1], ti.f32, self.count)
         self.vertices.from_numpy(tris)
+        if self.dim == 3:
+            self.normals = ti.Vector.field(3, ti.f32, self.count)
+            self.normals.from_numpy(normals(view.sim.config["obstacle"]))
 
     def draw(self, canvas=None, scene=None):
         if not self.count:
@@ -78,4 +97,4 @@ class ObstacleView:
         if self.dim == 2:
             canvas.triangles(self.vertices, color=COLOR)
         else:
-            scene.mesh(self.vertices, color=COLOR)
+            scene.mesh(self.vertices, normals=self.normals, color=COLOR, two_sided=True)
