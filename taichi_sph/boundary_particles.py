@@ -42,24 +42,25 @@ def sample(config: dict) -> np.ndarray:
 class BoundaryParticles:
     def __init__(self, config: dict, friction):
         dom, fluid = config["domain"], config["fluid"]
-        pts = sample(config)
-        self.dim = pts.shape[1]
-        self.count = len(pts)
+        self.points = sample(config)
+        self.dim = self.points.shape[1]
+        self.count = len(self.points)
         self.spacing = float(fluid["spacing"])
         self.h = float(fluid["smoothing_radius"])
         self.rest_density = float(fluid["rest_density"])
         self.particles = Particles(self.dim, self.count)
-        self.particles.set_state(pts)
         h = self.h
         self.grid = Grid(self.particles, [a - h for a in dom["lower"]], [b + h for b in dom["upper"]], h)
-        self.grid.update()  # once: the set never moves
         self.x = self.particles.x
         self.psi = ti.field(ti.f32, self.count)  # Ψ_b, kg: the fluid mass a boundary particle stands for
         self.friction = friction  # 0-d field: boundary.friction
 
-    def compute_volumes(self, kernel, name: str, host_w, mass: float):
-        """Ψ_b for a solver's density kernel: `getattr(kernel, name)` is its Taichi W(r²), `host_w` the
-        same W(r) in numpy, `mass` its fluid particle mass."""
+    def build(self, kernel, name: str, host_w, mass: float):
+        """Place the particles in their grid (once: the set never moves) and compute Ψ_b for a solver's
+        density kernel: `getattr(kernel, name)` is its Taichi W(r²), `host_w` the same W(r) in numpy,
+        `mass` its fluid particle mass."""
+        self.particles.set_state(self.points)
+        self.grid.update()
         self._w = getattr(kernel, name)
         flat = lattice.lattice_sum(self.dim, self.spacing, self.h, host_w, layer=True)
         self._volumes(mass * flat)

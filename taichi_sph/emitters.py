@@ -72,17 +72,18 @@ class Emitters:
         self.nozzle = ti.Vector.field(dim, ti.f32, total)
         self.velocity = ti.Vector.field(dim, ti.f32, max(1, self.count))
         self.enabled = ti.field(ti.i32, max(1, self.count))  # the window's switch, one per emitter
-        if self.count:
-            self.nozzle.from_numpy(np.concatenate(points).astype(np.float32))
-            jets = [unit(t["direction"]) * t["speed"] for t in tables]
-            self.velocity.from_numpy(np.array(jets, np.float32))
+        self.points = points
         self.particles = None
-        self.reset()
 
     def bind(self, particles):
         self.particles = particles
 
     def reset(self):
+        """The start of a run (fields are first written here, once the scene has all of its own)."""
+        if self.count:
+            self.nozzle.from_numpy(np.concatenate(self.points).astype(np.float32))
+            jets = [unit(t["direction"]) * t["speed"] for t in self.tables]
+            self.velocity.from_numpy(np.array(jets, np.float32))
         for k, t in enumerate(self.tables):
             self.enabled[k] = int(t["enabled"])
         self.active_time = [0.0] * self.count  # seconds each has been enabled and running

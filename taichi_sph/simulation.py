@@ -37,6 +37,10 @@ class Simulation:
         self.solver.live.update(self.walls.live)
         self.diagnostics = Diagnostics(self.particles, dom["lower"], dom["upper"],
                                        fluid["rest_density"], self.solver.mass)
+        # Every field exists now: write the runtime parameters and place the boundary particles.
+        for key in self.solver.live:
+            self.solver.set(key, config.get(key))
+        self.walls.prepare(self.solver)
         self.reset()
 
     @property
@@ -63,19 +67,18 @@ class Simulation:
                 self.solver.refresh()  # the new particles need densities (and a place in the grid)
 
     def advance_to(self, t: float):
-        """Step until `time` is t. An adaptive solver's steps are capped so that the last one lands
-        on t (frames at exact times); a fixed-step solver takes the nearest whole number of steps."""
+        """Step until `time` is t. An adaptive solver is told how far t is (`time_left`), and lands its
+        last step on it (frames at exact times); a fixed-step solver takes the nearest whole number of
+        steps."""
         if not self.solver.adaptive:
             self.advance(max(0, round((t - self.time) / float(self.solver.dt[None]))))
             return
         dt = float(self.solver.dt[None])
         while t - self.time > 1e-6 * dt:
-            remaining = t - self.time
-            # Land on t without a sliver of a last step: near the end, split what is left in two.
-            self.solver.dt_cap[None] = remaining if remaining <= dt or remaining > 2 * dt else remaining / 2
+            self.solver.time_left = t - self.time  # the solver lands its steps on t
             self.advance(1)
             dt = float(self.solver.dt[None])
-        self.solver.dt_cap[None] = math.inf
+        self.solver.time_left = math.inf
 
     def advance_until(self, step: int, time: float):
         """To step `step` of a fixed-step run, or to `time` when the solver picks its own steps."""

@@ -21,13 +21,18 @@ class Solids:
         self.restitution = self.container.restitution
         self.obstacles = Obstacles(config["obstacle"], dom, margin, self.restitution)
         self.friction = ti.field(ti.f32, ())
-        self.friction[None] = bnd["friction"]
         self.has_particles = bnd["method"] == "particles"
         self.particles = BoundaryParticles(config, self.friction) if self.has_particles else None
         # Runtime parameters, by config key (the window's sliders).
         self.live = {"boundary.restitution": self.restitution}
         if self.has_particles:
             self.live["boundary.friction"] = self.friction
+
+    def prepare(self, solver):
+        """Once every field of the scene exists (a write before would split Taichi's field trees):
+        place the boundary particles and weigh them with the solver's density kernel."""
+        if self.has_particles:
+            self.particles.build(*solver.density_kernel(), solver.mass)
 
     @ti.func
     def apply(self, x, v):

@@ -7,6 +7,8 @@ import taichi as ti
 
 from taichi_sph.boundary_particles import BoundaryParticles, sample
 from taichi_sph.config import resolve
+from taichi_sph.kernels import SmoothingKernels
+from taichi_sph.lattice import poly6_host
 
 from scenes import scene, simulation
 
@@ -91,8 +93,9 @@ def test_boundary_neighbour_search_equals_brute_force():
     raw["obstacle"] = [{"shape": "sphere", "center": [0.2, 0.3], "radius": 0.04}]
     config = resolve(raw, source="<test>")
     bp = BoundaryParticles(config.values, ti.field(ti.f32, ()))
-    rng = np.random.default_rng(3)
     h = config["fluid"]["smoothing_radius"]
+    bp.build(SmoothingKernels(2, h), "poly6", poly6_host(2, h), 1.0)
+    rng = np.random.default_rng(3)
     points = rng.uniform([0.0, 0.0], [0.3, 0.4], size=(400, 2))
     points[:100, 0] = 0.0  # on the walls themselves, where neighbour cells fall off the fluid grid
     points[100:200, 1] = 0.4

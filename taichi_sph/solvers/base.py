@@ -58,3 +58,8 @@ class Solver:
     def stats(self) -> dict:
         """Solver figures for stats.csv (iterations, residuals, ...) since the last call."""
         return {}
+
+    def density_kernel(self):
+        """The kernel boundary particles' volumes are computed with: (an object, the name of its
+        Taichi W(r²), the same W(r) in numpy)."""
+        return self.kernels, "poly6", lattice.poly6_host(self.dim, self.kernels.h)

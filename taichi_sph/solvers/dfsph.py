@@ -22,8 +22,11 @@ Choices where the papers are silent or leave options:
   relieves itself, and plain Jacobi (ω = 1) overshoots there every pass: measured, a tank at rest
   then bounces on its floor, step after step, at 4 g. With ω = ½ it rests, with p = ρ0 g d.
 - The step is Δt = min over particles of the time in which a particle moving at |v_i| and accelerating
-  at |a_i| (non-pressure) covers cfl · Δx, capped by simulation.dt (and by Simulation.advance_to, so
-  that frames fall on their times). |a_i| counts, or a tank at rest would take one huge first step.
+  at |a_i| (non-pressure) covers cfl · Δx, capped by simulation.dt; before a frame (`time_left`, from
+  Simulation.advance_to) it lands on the frame's time in one or two equal steps, never leaving a
+  sliver: a step that short would correct the compression left by the last one (up to the
+  tolerance) at once, a kick of (ρ − ρ0)/ρ · h/Δt. |a_i| counts, or a tank at rest would take one
+  huge first step.
 - The divergence solve leaves out particles with fewer than ¾ of a lattice particle's neighbours (as
   Bender & Koschier's code does): their divergence is the free surface, not compression.
 - Viscosity: the Monaghan (1992) form 2(d+2) ν Σ_j m ρ0/(ρ_i ρ_j) (v_ij·x_ij)/(|x_ij|² + 0.01h²)
@@ -60,15 +63,15 @@ class DFSPH(Solver):
 
     def __init__(self, particles, grid, kernels, walls, forcing, config: dict):
         super().__init__(particles, grid, kernels, walls, forcing, config)
-        fluid, dfsph = config["fluid"], config["dfsph"]
+        fluid = config["fluid"]
         dim, h, cap = self.dim, kernels.h, particles.capacity
         self.spacing = float(fluid["spacing"])
         self.W = CubicSpline(dim, h)
         self.mass = lattice.lattice_mass(self.rest_density, self.spacing, dim, h, self.W.host_w)
         # `simulation.dt` is the longest step; self.dt is the one the last step took.
         self.dt_max = ti.field(ti.f32, ())
-        self.dt_cap = ti.field(ti.f32, ())  # Simulation.advance_to's limit, for exact frame times
-        self.dt_cap[None] = math.inf
+        self.dt_cfl = ti.field(ti.f32, ())  # the longest step the CFL condition allows now
+        self.time_left = math.inf  # Simulation.advance_to: how far the next frame is
         self.viscosity = ti.field(ti.f32, ())
         self.cfl = ti.field(ti.f32, ())
         self.density_tolerance = ti.field(ti.f32, ())
@@ -78,11 +81,6 @@ class DFSPH(Solver):
                           "dfsph.cfl": self.cfl, "dfsph.density_tolerance": self.density_tolerance,
                           "dfsph.divergence_tolerance": self.divergence_tolerance,
                           "dfsph.max_iterations": self.max_iterations})
-        self.set("simulation.dt", config["simulation"]["dt"])
-        self.set("fluid.viscosity", fluid["viscosity"])
-        for key in ("cfl", "density_tolerance", "divergence_tolerance", "max_iterations"):
-            self.set(f"dfsph.{key}", dfsph[key])
-        self.dt[None] = self.dt_max[None]
         self.alpha = ti.field(ti.f32, cap)
         self.neighbours = ti.field(ti.i32, cap)
         self.grad_b = ti.Vector.field(dim, ti.f32, cap)  # Σ_b Ψ_b ∇W_ib: fixed while the solves run
@@ -98,8 +96,6 @@ class DFSPH(Solver):
         # Where α's denominator is a millionth of a lattice particle's (a particle all alone), α = 0.
         r = np.linalg.norm(offsets, axis=1)
         self.alpha_floor = 1e-6 * float(((self.mass * host_dw(dim, h, r)) ** 2).sum())
-        if walls.has_particles:
-            walls.particles.compute_volumes(self.W, "W", self.W.host_w, self.mass)
         self._reset_stats()
 
     # --- neighbour sums ------------------------------------------------------------------------
@@ -180,14 +176,14 @@ class DFSPH(Solver):
             self.alpha[i] = rho / denom if denom > self.alpha_floor else 0.0
 
     @ti.kernel
-    def _prepare(self):
-        """Non-pressure accelerations, the CFL step, and v* = v + Δt a."""
+    def _accelerations(self):
+        """Non-pressure accelerations, and the longest step the CFL condition allows with them."""
         nu = self.viscosity[None] / self.rest_density
         g = self.gravity[None]
         c = 2.0 * (self.dim + 2) * nu
         friction = self.walls.friction[None]
         reach = self.cfl[None] * self.spacing
-        self.dt[None] = ti.min(self.dt_max[None], self.dt_cap[None])
+        self.dt_cfl[None] = self.dt_max[None]
         for i in range(self.particles.n[None]):
             x, v = self.particles.x[i], self.particles.v[i]
             visc = ti.Vector.zero(ti.f32, self.dim)
@@ -203,9 +199,22 @@ class DFSPH(Solver):
             self.acc[i] = a
             # The time in which |v| t + |a| t² = cfl Δx: the positive root, written without cancellation.
             s, an = v.norm(), a.norm()
-            ti.atomic_min(self.dt[None], 2.0 * reach / (s + ti.sqrt(s * s + 4.0 * an * reach)))
+            ti.atomic_min(self.dt_cfl[None], 2.0 * reach / (s + ti.sqrt(s * s + 4.0 * an * reach)))
+
+    @ti.kernel
+    def _predict_velocity(self):
         for i in range(self.particles.n[None]):
             self.particles.v[i] += self.dt[None] * self.acc[i]
+
+    def _choose_step(self):
+        """The CFL step, except near the next frame: land on it, in one step or two equal ones, never
+        leaving a sliver of a step behind."""
+        dt, left = float(self.dt_cfl[None]), self.time_left
+        if left <= dt:
+            dt = left
+        elif left < 2.0 * dt:
+            dt = 0.5 * left
+        self.dt[None] = dt
 
     @ti.func
     def apply_pressure(self):
@@ -284,7 +293,9 @@ class DFSPH(Solver):
                 return it, err
 
     def step(self):
-        self._prepare()
+        self._accelerations()
+        self._choose_step()
+        self._predict_velocity()
         it, err = self._solve(self.kappa, False, self.density_tolerance, MIN_DENSITY_ITERATIONS)
         self._advect()
         it_v, err_v = self._solve(self.kappa_v, True, self.divergence_tolerance, MIN_DIVERGENCE_ITERATIONS)
@@ -305,7 +316,11 @@ class DFSPH(Solver):
         self.compute_density_alpha()
 
     def refresh(self):
+        self.dt[None] = self.dt_max[None]
         self._refresh()
+
+    def density_kernel(self):
+        return self.W, "W", self.W.host_w
 
     def _reset_stats(self):
         self._stats = {"steps": 0, "density_iterations": 0, "divergence_iterations": 0,

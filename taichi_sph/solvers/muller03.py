@@ -17,7 +17,6 @@ Choices where the paper is silent:
 """
 import taichi as ti
 
-from ..lattice import poly6_host
 from .base import Solver
 
 
@@ -35,8 +34,6 @@ class Muller03(Solver):
         self.set("fluid.stiffness", fluid["stiffness"])
         self.set("fluid.viscosity", fluid["viscosity"])
         self.acc = ti.Vector.field(self.dim, ti.f32, particles.capacity)
-        if walls.particles is not None:
-            walls.particles.compute_volumes(kernels, "poly6", poly6_host(self.dim, kernels.h), self.mass)
 
     @ti.func
     def _density_task(self, i, j, rij, r2, rho: ti.template()):

@@ -61,8 +61,6 @@ class PBF(Solver):
         self.live.update({"pbf.iterations": self.iterations, "pbf.relaxation": self.relaxation,
                           "pbf.scorr_k": self.scorr_k, "pbf.vorticity": self.vorticity,
                           "pbf.xsph": self.xsph, "pbf.cohesion": self.cohesion})
-        for key in ("iterations", "relaxation", "cohesion", "scorr_k", "vorticity", "xsph"):
-            self.set(f"pbf.{key}", pbf[key])
         # Everything that moved a particle after the prediction (corrections, walls): v = v* + disp/Δt.
         # The same as (x_new − x_old)/Δt, without subtracting two nearly equal positions in f32, so that
         # the pairwise-antisymmetric corrections cancel in the momentum to round-off.
@@ -74,8 +72,6 @@ class PBF(Solver):
         self.omega = ti.Vector.field(1 if dim == 2 else 3, ti.f32, cap)  # ω: a scalar in 2D
         self.v_new = ti.Vector.field(dim, ti.f32, cap)
         self.grad_b = ti.Vector.field(dim, ti.f32, cap)  # the boundary's share of ∇_i C_i
-        if walls.has_particles:
-            walls.particles.compute_volumes(kernels, "poly6", lattice.poly6_host(dim, h), self.mass)
 
     # --- neighbour sums ------------------------------------------------------------------------
     @ti.func
