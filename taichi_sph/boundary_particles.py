@@ -40,7 +40,7 @@ def sample(config: dict) -> np.ndarray:
 
 @ti.data_oriented
 class BoundaryParticles:
-    def __init__(self, config: dict, friction):
+    def __init__(self, config: dict):
         dom, fluid = config["domain"], config["fluid"]
         self.points = sample(config)
         self.dim = self.points.shape[1]
@@ -53,7 +53,6 @@ class BoundaryParticles:
         self.grid = Grid(self.particles, [a - h for a in dom["lower"]], [b + h for b in dom["upper"]], h)
         self.x = self.particles.x
         self.psi = ti.field(ti.f32, self.count)  # Ψ_b, kg: the fluid mass a boundary particle stands for
-        self.friction = friction  # 0-d field: boundary.friction
 
     def build(self, kernel, name: str, host_w, mass: float):
         """Place the particles in their grid (once: the set never moves) and compute Ψ_b for a solver's

@@ -22,7 +22,7 @@ class Solids:
         self.obstacles = Obstacles(config["obstacle"], dom, margin, self.restitution)
         self.friction = ti.field(ti.f32, ())
         self.has_particles = bnd["method"] == "particles"
-        self.particles = BoundaryParticles(config, self.friction) if self.has_particles else None
+        self.particles = BoundaryParticles(config) if self.has_particles else None
         # Runtime parameters, by config key (the window's sliders).
         self.live = {"boundary.restitution": self.restitution}
         if self.has_particles:

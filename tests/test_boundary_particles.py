@@ -92,7 +92,7 @@ def test_boundary_neighbour_search_equals_brute_force():
                 domain__upper=[0.3, 0.4], boundary__method="particles")
     raw["obstacle"] = [{"shape": "sphere", "center": [0.2, 0.3], "radius": 0.04}]
     config = resolve(raw, source="<test>")
-    bp = BoundaryParticles(config.values, ti.field(ti.f32, ()))
+    bp = BoundaryParticles(config.values)
     h = config["fluid"]["smoothing_radius"]
     bp.build(SmoothingKernels(2, h), "poly6", poly6_host(2, h), 1.0)
     rng = np.random.default_rng(3)

@@ -11,21 +11,31 @@ for density, spiky for gradients.
 Choices where the paper is silent:
 - Masses and scales come from the rest lattice (lattice.py): m makes ρ = ρ0 there, and ε and s_corr
   are given relative to S0 = Σ_k |∇_k C_i|² of a lattice particle, so that `pbf.relaxation` and
-  `pbf.scorr_k` mean the same at every resolution (s_corr = −k (…)^n / S0 is the λ of a compression k).
+  `pbf.scorr_k` mean the same at every resolution.
+- s_corr acts as a pressure: −k (W/W(Δq))^n (Δt/Δt_ref)² / (S0 · iterations), Δt_ref the derived step.
+  As the λ of a compression k it would move particles as far per step at any Δt, so the same fluid
+  expanded by 10% at a quarter of the step; and it is shared by the iterations, so that raising them
+  stiffens the fluid instead of inflating it.
 - A density deficit is corrected only in part: C_i = ρ_i/ρ0 − 1 where ρ_i > ρ0, `pbf.cohesion` times
   that where it is less. The paper's two-sided constraint (cohesion 1) pulls a free-surface particle
   towards its neighbours, which holds sheets and jets together (surface tension), but in a tank at
   rest it clumps the surface and shakes the bulk (measured: particles at 0.9 m/s, 16% compression);
   one-sided (0) rests quietly but turns every splash into spray. 0.3 keeps both (tank: 0.1 m/s, 4%).
-  Boundary particles only push: a wall answers a pull with nothing, so fluid does not hang from it.
+- |λ| is limited to λ_max (MAX_CORRECTION): a larger λ means a failed constraint (particles squeezed
+  against a wall or on top of each other) and would launch a particle at Δp/Δt.
+- Velocities: v = v* + (all displacements since the prediction)/Δt, the same as (x_new − x_old)/Δt but
+  without subtracting two nearly equal f32 positions.
 - The pressure written out is the one the corrections stand for: Δp = −Δt² ∇p/ρ0 gives
   p_i = −ρ0 Σ_iterations λ_i / Δt².
-- Boundary particles (Akinci): they add to ρ_i and to ∇_i C_i, and mirror λ_i, as a layer of fluid
-  would: Δp_i gains (Ψ_b/ρ0) 2λ_i ∇W_ib. `boundary.friction` scales XSPH against them.
+- Boundary particles (Akinci): they add to ρ_i and to ∇_i C_i, and push as a layer of fluid with the
+  particle's own λ_i would: Δp_i gains (Ψ_b/ρ0) 2 min(λ_i, 0) ∇W_ib. They only push, so fluid does not
+  hang from a wall. `boundary.friction` scales XSPH against them.
 - Vorticity confinement ε is in m/s (ω is in 1/s): derived as a small fraction of v_ref (defaults.py).
-- Momentum: corrections between fluid particles are pairwise antisymmetric ((λ_i + λ_j + s_corr) is
-  symmetric in i, j and ∇W_ij antisymmetric), so they move no centre of mass; XSPH is antisymmetric
-  too. Vorticity confinement is an external force and does not conserve momentum.
+- Momentum: the corrections between fluid particles are pairwise antisymmetric ((λ_i + λ_j + s_corr)
+  is symmetric, ∇W_ij antisymmetric), and so is XSPH (symmetric volumes); but the grid is built once
+  per step, as in the paper, so a pair ≈ h apart that the corrections move across a cell boundary is
+  seen from one side only: momentum drifts by ~10⁻⁶ of the impulse exchanged. Vorticity confinement
+  is an external force.
 """
 import numpy as np
 import taichi as ti
@@ -35,8 +45,7 @@ from ..defaults import pbf_reference_step
 from ..kernels import coefficients
 from .base import Solver
 
-
-MAX_CORRECTION = 0.1
+MAX_CORRECTION = 0.1  # of h: how far one λ may move a particle (about)
 
 
 @ti.data_oriented
@@ -130,9 +139,7 @@ class PBF(Solver):
     def _project(self):
         eps = self.relaxation[None] * self.S0
         cohesion = self.cohesion[None]
-        # |λ| ≤ λ_max: a λ that would move a particle more than about MAX_CORRECTION h means a
-        # constraint has failed (particles squeezed against a wall or on top of each other), and
-        # v = disp/Δt would launch it. Clamping λ, not Δp, keeps the corrections antisymmetric.
+        # Clamping λ, not Δp, keeps the corrections antisymmetric (the docstring).
         lam_max = MAX_CORRECTION * self.kernels.h / ti.sqrt(self.S0)
         for i in range(self.particles.n[None]):
             acc = ti.Vector.zero(ti.f32, 2 + self.dim)
