@@ -9,14 +9,14 @@ import taichi as ti
 
 @ti.data_oriented
 class ReflectWalls:
-    def __init__(self, lower, upper, margin: float, restitution: float):
+    def __init__(self, lower, upper, margin: float):
         self.dim = len(lower)
         # Particles are kept `margin` inside the box so that float round-off can never put one on or
         # past a face (the grid clamps too, but the contract is "never outside").
         self.lo = [float(a) + margin for a in lower]
         self.hi = [float(b) - margin for b in upper]
         self.restitution = ti.field(ti.f32, ())
-        self.restitution[None] = restitution
+        self.live = {"boundary.restitution": self.restitution}
 
     @ti.func
     def apply(self, x, v):

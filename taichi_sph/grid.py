@@ -33,6 +33,8 @@ class Grid:
         self.rank = ti.field(ti.i32, cap)  # arrival order of each slot in its cell
         self.src = ti.field(ti.i32, cap)  # sorted slot -> slot it came from
         self.scan = PrefixSum(self.num_cells)
+        # SIMD width of lane_sums: about one cell's worth of particles at h = 2Δx (4 in 2D, 8 in 3D).
+        self.lanes = 4 if dim == 2 else 8
         self.tmp_vec = ti.Vector.field(dim, ti.f32, cap)
         self.tmp_f32 = ti.field(ti.f32, cap)
         self.tmp_i32 = ti.field(ti.i32, cap)
@@ -103,6 +105,28 @@ class Grid:
         self.build()
 
     # --- queries -----------------------------------------------------------------------------
+    # Offsets of the 3^(dim-1) rows around a cell, in the axes after x (rows run along x).
+    @property
+    def row_offsets(self):
+        return [tuple(o) for o in _ndrange_offsets(self.dim - 1)]
+
+    @ti.func
+    def row_range(self, c, off: ti.template()):
+        """The slots of the three cells c + (-1..1, off): one contiguous range, empty off the grid."""
+        row = c
+        inside = True
+        for a in ti.static(range(1, self.dim)):
+            row[a] = c[a] + off[a - 1]
+            if row[a] < 0 or row[a] >= self.res[a]:
+                inside = False
+        start, end = 0, 0
+        if inside:
+            row[0] = ti.max(c[0] - 1, 0)
+            start = self.cell_start[self.cell_index(row)]
+            row[0] = ti.min(c[0] + 1, self.res[0] - 1)
+            end = self.cell_start[self.cell_index(row) + 1]
+        return start, end
+
     @ti.func
     def for_each_neighbor(self, i, xi, task: ti.template(), acc: ti.template()):
         """Call task(i, j, x_i − x_j, |x_i − x_j|², acc) for every slot j with |x_i − x_j| < h.
@@ -112,22 +136,69 @@ class Grid:
         x = ti.static(self.particles.x)
         h2 = self.h * self.h
         c = self.cell_coord(xi)
-        x_lo = ti.max(c[0] - 1, 0)
-        x_hi = ti.min(c[0] + 1, self.res[0] - 1)
-        for off in ti.static(ti.grouped(ti.ndrange(*([(-1, 2)] * (self.dim - 1))))):
-            row = c
-            inside = True
-            for a in ti.static(range(1, self.dim)):
-                row[a] = c[a] + off[a - 1]
-                if row[a] < 0 or row[a] >= self.res[a]:
-                    inside = False
-            if inside:
-                row[0] = x_lo
-                start = self.cell_start[self.cell_index(row)]
-                row[0] = x_hi
-                end = self.cell_start[self.cell_index(row) + 1]
-                for j in range(start, end):
-                    rij = xi - x[j]
-                    r2 = rij.dot(rij)
-                    if r2 < h2:
-                        task(i, j, rij, r2, acc)
+        for off in ti.static(self.row_offsets):
+            start, end = self.row_range(c, off)
+            for j in range(start, end):
+                rij = xi - x[j]
+                r2 = rij.dot(rij)
+                if r2 >= h2:
+                    continue  # (not an `if` around the call: LLVM vectorises this form better)
+                task(i, j, rij, r2, acc)
+
+    @ti.func
+    def cell_of_index(self, idx):
+        c = ti.Vector.zero(ti.i32, self.dim)
+        for a in ti.static(range(self.dim)):
+            c[a] = idx % self.res[a]
+            idx //= self.res[a]
+        return c
+
+    @ti.func
+    def lane_dist2(self, X, xj):
+        """|X[k] − x_j|² for every lane k."""
+        r2 = ti.Vector.zero(ti.f32, self.lanes)
+        for a in ti.static(range(self.dim)):
+            for k in ti.static(range(self.lanes)):
+                d = X[k, a] - xj[a]
+                r2[k] += d * d
+        return r2
+
+    @ti.func
+    def lane_sums(self, pair: ti.template(), out: ti.template()):
+        """out[i] = Σ_j pair(X, x_j)[k] over all slots j (any distance: pair must vanish beyond h),
+        for the particles i of each cell taken LANES at a time.
+
+        The particles of one cell share their candidate neighbours, so each candidate x_j is loaded
+        once and compared against LANES particles at a time: the arithmetic runs across lanes and the
+        compiler turns it into SIMD. X is a LANES × dim matrix of positions (unused lanes repeat the
+        last particle and are not written). Call at the top level of a kernel, after `build`.
+        """
+        x = ti.static(self.particles.x)
+        lanes = ti.static(self.lanes)
+        for cell in range(self.num_cells):
+            lo, hi = self.cell_start[cell], self.cell_start[cell + 1]
+            if lo < hi:
+                c = self.cell_of_index(cell)
+                base = lo
+                while base < hi:
+                    X = ti.Matrix.zero(ti.f32, lanes, self.dim)
+                    for k in ti.static(range(lanes)):
+                        p = x[ti.min(base + k, hi - 1)]
+                        for a in ti.static(range(self.dim)):
+                            X[k, a] = p[a]
+                    acc = ti.Vector.zero(ti.f32, lanes)
+                    for off in ti.static(self.row_offsets):
+                        start, end = self.row_range(c, off)
+                        for j in range(start, end):
+                            acc += pair(X, x[j])
+                    for k in ti.static(range(lanes)):
+                        if base + k < hi:
+                            out[base + k] = acc[k]
+                    base += lanes
+
+
+def _ndrange_offsets(dims: int):
+    """All tuples in {-1, 0, 1}^dims, the last axis slowest (as cells are numbered)."""
+    import itertools
+
+    return [tuple(reversed(t)) for t in itertools.product((-1, 0, 1), repeat=dims)]

@@ -72,9 +72,13 @@ class SmoothingKernels:
     @ti.func
     def spiky_grad(self, rij, r):
         """∇_i W_spiky(x_i − x_j) for rij = x_i − x_j, r = |rij|; zero at r = 0 and r ≥ h."""
+        return self.spiky_grad_scale(r, 1.0 / ti.max(r, 1e-12 * self.h)) * rij
+
+    @ti.func
+    def spiky_grad_scale(self, r, inv_r):
+        """s with ∇_i W_spiky = s (x_i − x_j), given r and 1/r (the solver has both from one rsqrt)."""
         d = ti.max(self.h - r, 0.0)
-        # Branch-free (vectorises); at r = 0, rij = 0 and so is the result.
-        return (self.c_spiky_grad * d * d / ti.max(r, 1e-12 * self.h)) * rij
+        return self.c_spiky_grad * d * d * inv_r
 
     @ti.func
     def viscosity(self, r):

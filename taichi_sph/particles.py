@@ -16,8 +16,9 @@ class Particles:
         self.dim = dim
         self.capacity = capacity
         self.n = ti.field(ti.i32, ())
-        self.x = ti.Vector.field(dim, ti.f32, capacity)
-        self.v = ti.Vector.field(dim, ti.f32, capacity)
+        # Structure of arrays: neighbour loops read x and y (and z) of consecutive slots as vectors.
+        self.x = ti.Vector.field(dim, ti.f32, capacity, layout=ti.Layout.SOA)
+        self.v = ti.Vector.field(dim, ti.f32, capacity, layout=ti.Layout.SOA)
         self.id = ti.field(ti.i32, capacity)
         self.density = ti.field(ti.f32, capacity)
         self.pressure = ti.field(ti.f32, capacity)

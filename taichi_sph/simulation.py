@@ -10,6 +10,7 @@ from .kernels import SmoothingKernels
 from .particles import Particles
 from .scene import initial_particles
 from .solvers import SOLVERS
+from .solvers.base import get_live, set_live
 
 
 class Simulation:
@@ -23,14 +24,27 @@ class Simulation:
         self.particles = Particles(self.dim, len(x0))
         self.kernels = SmoothingKernels(self.dim, h)
         self.grid = Grid(self.particles, dom["lower"], dom["upper"], h)
-        self.walls = ReflectWalls(dom["lower"], dom["upper"], wall_margin(dom, fluid["spacing"]),
-                                  config["boundary"]["restitution"])
+        self.walls = ReflectWalls(dom["lower"], dom["upper"], wall_margin(dom, fluid["spacing"]))
         self.forcing = Forcing(self.dim)
         self.solver = SOLVERS[sim["solver"]](self.particles, self.grid, self.kernels, self.walls,
                                              self.forcing, config)
         self.diagnostics = Diagnostics(self.particles, dom["lower"], dom["upper"],
                                        fluid["rest_density"], self.solver.mass)
+        # Writing a field launches a kernel, and Taichi then puts fields made afterwards into a new
+        # SNode tree. Fields of different trees read under a branch in a neighbour loop cost a pointer
+        # load per neighbour (measured 2-4x slower), so every field above is allocated before the
+        # first write, here.
+        self.live = {**self.solver.live, **self.walls.live}
+        for key in self.live:
+            self.set(key, config.get(key))
         self.reset()
+
+    def set(self, key: str, value):
+        """Change a `live` parameter (params.py) between steps."""
+        set_live(self.live[key], value)
+
+    def get(self, key: str):
+        return get_live(self.live[key])
 
     @property
     def n(self) -> int:

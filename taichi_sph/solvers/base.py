@@ -7,6 +7,15 @@ import taichi as ti
 from ..kernels import coefficients
 
 
+def set_live(field, value):
+    field[None] = value if isinstance(value, (int, float)) else list(value)
+
+
+def get_live(field):
+    value = field[None]
+    return float(value) if isinstance(value, (int, float)) else [float(a) for a in value]
+
+
 def lattice_mass(rest_density: float, spacing: float, kernels) -> float:
     """The particle mass that gives exactly ρ0 inside the initial lattice.
 
@@ -35,23 +44,20 @@ class Solver:
         self.walls = walls
         self.forcing = forcing  # forcing.py: the mouse, added in every solver's integration
         self.dim = particles.dim
-        fluid, sim = config["fluid"], config["simulation"]
+        fluid = config["fluid"]
         self.rest_density = float(fluid["rest_density"])
         self.mass = lattice_mass(self.rest_density, float(fluid["spacing"]), kernels)
         self.dt = ti.field(ti.f32, ())
         self.gravity = ti.Vector.field(self.dim, ti.f32, ())
-        # Parameters that may change between steps, by their config key.
+        # Parameters that may change between steps, by their config key. Constructors only allocate:
+        # Simulation writes the values once every field exists (see simulation.py for why).
         self.live = {"simulation.dt": self.dt, "simulation.gravity": self.gravity}
-        self.set("simulation.dt", sim["dt"])
-        self.set("simulation.gravity", sim["gravity"])
 
     def set(self, key: str, value):
-        field = self.live[key]
-        field[None] = value if isinstance(value, (int, float)) else list(value)
+        set_live(self.live[key], value)
 
     def get(self, key: str):
-        value = self.live[key][None]
-        return float(value) if isinstance(value, float) else [float(a) for a in value]
+        return get_live(self.live[key])
 
     def step(self):
         """Advance one time step."""

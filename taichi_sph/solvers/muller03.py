@@ -31,46 +31,56 @@ class Muller03(Solver):
         self.stiffness = ti.field(ti.f32, ())
         self.viscosity = ti.field(ti.f32, ())
         self.live.update({"fluid.stiffness": self.stiffness, "fluid.viscosity": self.viscosity})
-        self.set("fluid.stiffness", fluid["stiffness"])
-        self.set("fluid.viscosity", fluid["viscosity"])
         self.acc = ti.Vector.field(self.dim, ti.f32, particles.capacity)
+        self.inv_density = ti.field(ti.f32, particles.capacity)
 
     @ti.func
-    def _density_task(self, i, j, rij, r2, rho: ti.template()):
-        rho += self.kernels.poly6(r2)
-
-    @ti.func
-    def _force_task(self, i, j, rij, r2, f: ti.template()):
-        p, rho, v = ti.static(self.particles.pressure, self.particles.density, self.particles.v)
-        r = ti.sqrt(r2)
-        f += (-0.5 * self.mass * (p[i] + p[j]) / rho[j]) * self.kernels.spiky_grad(rij, r)
-        f += (self.viscosity[None] * self.mass * self.kernels.viscosity_lap(r) / rho[j]) * (v[j] - v[i])
+    def _density_pair(self, X, xj):
+        return self.kernels.poly6(self.grid.lane_dist2(X, xj))
 
     @ti.func
     def compute_density(self):
-        k = self.stiffness[None]
-        for i in range(self.particles.n[None]):
-            rho = 0.0
-            self.grid.for_each_neighbor(i, self.particles.x[i], self._density_task, rho)
-            rho *= self.mass
-            self.particles.density[i] = rho
+        ps = self.particles
+        self.grid.lane_sums(self._density_pair, ps.density)
+        for i in range(ps.n[None]):
+            k = self.stiffness[None]
+            rho = self.mass * ps.density[i]
+            ps.density[i] = rho
+            self.inv_density[i] = 1.0 / rho
             p = k * (rho - self.rest_density)
             if ti.static(self.clamp_pressure):
                 p = ti.max(p, 0.0)
-            self.particles.pressure[i] = p
+            ps.pressure[i] = p
 
     @ti.func
     def compute_acceleration(self):
-        g = self.gravity[None]
-        for i in range(self.particles.n[None]):
+        ps, grid, kern = self.particles, self.grid, self.kernels
+        for i in range(ps.n[None]):
+            # Parameters are read inside the parallel loop: read outside it, Taichi passes them
+            # through global temporaries, re-loaded per neighbour under the distance test (2x slower).
+            g, mu = self.gravity[None], self.viscosity[None]
+            xi, vi, pi = ps.x[i], ps.v[i], ps.pressure[i]
             f = ti.Vector.zero(ti.f32, self.dim)
-            self.grid.for_each_neighbor(i, self.particles.x[i], self._force_task, f)
-            self.acc[i] = f / self.particles.density[i] + g
+            c = grid.cell_coord(xi)
+            for off in ti.static(grid.row_offsets):
+                start, end = grid.row_range(c, off)
+                for j in range(start, end):
+                    rij = xi - ps.x[j]
+                    r2 = rij.dot(rij)
+                    if r2 >= kern.h2:
+                        continue  # (`continue`, not an `if` around the body: it compiles 2x faster)
+                    vj, pj, inv_rho_j = ps.v[j], ps.pressure[j], self.inv_density[j]
+                    inv_r = ti.rsqrt(ti.max(r2, 1e-12 * kern.h2))  # j = i adds nothing
+                    r = r2 * inv_r
+                    pressure = -0.5 * (pi + pj) * kern.spiky_grad_scale(r, inv_r)
+                    viscosity = mu * kern.viscosity_lap(r)
+                    f += self.mass * inv_rho_j * (pressure * rij + viscosity * (vj - vi))
+            self.acc[i] = f * self.inv_density[i] + g
 
     @ti.func
     def integrate(self):
-        dt = self.dt[None]
         for i in range(self.particles.n[None]):
+            dt = self.dt[None]
             x, v = self.particles.x[i], self.particles.v[i]
             v += dt * (self.acc[i] + self.forcing.acceleration(x, v))
             x += dt * v

@@ -1,0 +1,21 @@
+"""Structural guards for speed (not timings): what the neighbour loops rely on to vectorise."""
+import pytest
+
+from scenes import scene, simulation
+
+
+def tree(field):
+    scalar = field.get_scalar_field(0) if hasattr(field, "get_scalar_field") else field
+    return scalar.snode.ptr.get_snode_tree_id()
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_hot_fields_share_one_snode_tree(dim):
+    # Fields of different SNode trees read inside a neighbour loop cost a base-pointer load per
+    # neighbour (measured 2-4x slower force pass): everything a step reads must be in one tree.
+    sim = simulation(scene(dim, [{"lower": [0.0] * dim, "upper": [0.2] * dim}], fluid__spacing=0.05))
+    ps, solver = sim.particles, sim.solver
+    hot = [ps.x, ps.v, ps.density, ps.pressure, ps.id, ps.n, sim.grid.cell_start, solver.dt,
+           solver.gravity, solver.acc, solver.inv_density, solver.stiffness, solver.viscosity,
+           sim.walls.restitution, sim.forcing.active]
+    assert {tree(f) for f in hot} == {tree(ps.x)}
