@@ -6,12 +6,22 @@ import time
 from . import runtime
 
 
+def peak_rss_bytes() -> int:
+    """The process's peak resident memory (Linux), 0 where unknown: for bytes-per-particle slopes."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return 0
+
+
 def bench(cfg, arch: str, steps: int, warmup: int, as_json: bool, profile: bool = False) -> int:
     import taichi as ti
 
-    actual = runtime.init(arch)
-    if profile:
-        ti.lang.impl.current_cfg().kernel_profiler = True
+    actual = runtime.init(arch, kernel_profiler=profile)
     from .simulation import Simulation
 
     sim = Simulation(cfg)
@@ -36,6 +46,9 @@ def bench(cfg, arch: str, steps: int, warmup: int, as_json: bool, profile: bool 
         "arch": actual,
         "config": cfg.source,
         "dt": cfg["simulation"]["dt"],
+        "peak_rss_bytes": peak_rss_bytes(),
+        "field_bytes": sim.field_bytes(),
+        "field_bytes_per_particle": sim.field_bytes() / sim.n,
     }
     if as_json:
         print(json.dumps(result))
@@ -44,6 +57,7 @@ def bench(cfg, arch: str, steps: int, warmup: int, as_json: bool, profile: bool 
               f"{wall:.3f} s: {result['particle_steps_per_second']:.4g} particle-steps/s "
               f"({result['steps_per_second']:.1f} steps/s)")
     if profile:
-        ti.profiler.print_kernel_profiler_info("trace")
+        # One line per offloaded task of the step kernel (grid rebuild, density, forces, ...).
+        ti.profiler.print_kernel_profiler_info("count")
         sys.stdout.flush()
     return 0

@@ -8,7 +8,7 @@ ARCHS = {"cpu": ti.cpu, "gpu": ti.gpu, "cuda": ti.cuda, "vulkan": ti.vulkan, "me
 _started: str | None = None
 
 
-def init(arch: str = "cpu", debug: bool = False) -> str:
+def init(arch: str = "cpu", debug: bool = False, kernel_profiler: bool = False) -> str:
     """ti.init once per process; returns the backend actually in use ("cpu", "cuda", ...)."""
     global _started
     if _started is not None:
@@ -16,7 +16,7 @@ def init(arch: str = "cpu", debug: bool = False) -> str:
     # Taichi prints "Starting on arch=..." to stdout, where our JSON and TOML go.
     with contextlib.redirect_stdout(sys.stderr):
         ti.init(arch=ARCHS[arch], debug=debug, log_level=ti.ERROR, enable_fallback=True,
-                default_fp=ti.f32)
+                default_fp=ti.f32, kernel_profiler=kernel_profiler)
     actual = ti.lang.impl.current_cfg().arch.name
     # Report backends by the names of CONTRACT.md's ARCH.
     _started = "cpu" if actual in ("x64", "arm64") else actual

@@ -18,10 +18,10 @@ def fill_block(lower, upper, spacing: float) -> np.ndarray:
     if min(counts) <= 0:
         return np.zeros((0, len(lower)), np.float32)
     start = lower + 0.5 * (upper - lower - np.asarray(counts) * spacing) + 0.5 * spacing
-    axes = [start[a] + spacing * np.arange(counts[a]) for a in range(len(counts))]
+    axes = [(start[a] + spacing * np.arange(counts[a])).astype(np.float32) for a in range(len(counts))]
     # meshgrid with indexing="ij" then reversed axes puts the first axis (x) fastest in C order.
-    grids = np.meshgrid(*axes[::-1], indexing="ij")
-    return np.stack([g.ravel() for g in grids[::-1]], axis=1).astype(np.float32)
+    grids = np.meshgrid(*axes[::-1], indexing="ij", copy=False)
+    return np.stack([g.ravel() for g in grids[::-1]], axis=1)
 
 
 def initial_particles(config: dict) -> tuple[np.ndarray, np.ndarray]:

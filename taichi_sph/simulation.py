@@ -73,12 +73,32 @@ class Simulation:
             raise Diverged(self.step_count, self.time, stats["problem"])
         return stats
 
+    def field_bytes(self) -> int:
+        """Bytes of every Taichi field the scene holds (its device memory, renderers aside)."""
+        import taichi as ti
+
+        seen, total = set(), 0
+        for part in (self.particles, self.grid, self.grid.scan, self.solver, self.walls, self.forcing,
+                     self.diagnostics):
+            for value in vars(part).values():
+                if isinstance(value, ti.Field) and id(value) not in seen:
+                    seen.add(id(value))
+                    cells = int(np.prod(value.shape)) if value.shape else 1
+                    total += cells * getattr(value, "n", 1) * getattr(value, "m", 1) * _dtype_bytes(value.dtype)
+        return total
+
     def state(self) -> dict:
         """Host arrays in particle-id order, plus the time and step (the NPZ layout of CONTRACT.md)."""
         out = self.particles.state()
         out["time"] = np.float64(self.time)
         out["step"] = np.int64(self.step_count)
         return out
+
+
+def _dtype_bytes(dtype) -> int:
+    import taichi as ti
+
+    return 8 if dtype in (ti.f64, ti.i64, ti.u64) else 2 if dtype in (ti.f16, ti.i16, ti.u16) else 4
 
 
 def wall_margin(domain: dict, spacing: float) -> float:

@@ -1,0 +1,45 @@
+"""The core on a GPU backend: Vulkan, which Mesa's lavapipe provides without a GPU.
+
+No kernel may rely on CPU-only behaviour. CI has lavapipe, so there a missing Vulkan fails.
+"""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import skip_or_fail
+
+HERE = Path(__file__).resolve().parent
+
+
+def run_check(arch):
+    env = {**os.environ, "XDG_RUNTIME_DIR": os.environ.get("XDG_RUNTIME_DIR", "/tmp")}
+    out = subprocess.run([sys.executable, str(HERE / "backend_check.py"), arch], capture_output=True,
+                         text=True, env=env, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+@pytest.fixture(scope="module")
+def vulkan():
+    result = run_check("vulkan")
+    if result["arch"] != "vulkan":
+        skip_or_fail("no Vulkan driver here (install mesa-vulkan-drivers libvulkan1)")
+    return result
+
+
+def test_scan_and_grid_on_vulkan(vulkan):
+    assert vulkan["scan_ok"], "prefix sum differs from numpy.cumsum on Vulkan"
+    assert vulkan["grid_ok"], "neighbour search differs from brute force on Vulkan"
+
+
+def test_vulkan_steps_like_cpu(vulkan):
+    # Same scene, 100 steps: the backends round differently, but only in the last bits.
+    cpu = run_check("cpu")
+    x_cpu, x_gpu = np.array(cpu["x"]), np.array(vulkan["x"])
+    assert x_cpu.shape == x_gpu.shape
+    assert np.abs(x_cpu - x_gpu).max() < 1e-3 * 0.01  # a thousandth of the spacing
