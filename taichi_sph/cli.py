@@ -53,6 +53,22 @@ def build_parser() -> argparse.ArgumentParser:
     _add_set(p)
     _add_arch(p)
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--replay", metavar="FILE", help="play back a session recorded with "
+                   "`view --record-input FILE` (one output frame per window frame)")
+
+    p = sub.add_parser("view", help="the live window: play with the fluid using the mouse")
+    p.add_argument("config", nargs="?", help=f"scene TOML file (default: {DEFAULT_CONFIG})")
+    _add_set(p)
+    _add_arch(p)
+    p.add_argument("--max-frames", type=int, metavar="N", help="close the window after N frames")
+    p.add_argument("--save-state", metavar="FILE.npz",
+                   help="write the final state on exit (the arrays of final_state.npz)")
+    p.add_argument("--record", metavar="FILE.mp4", help="record what the window shows to an MP4")
+    p.add_argument("--record-input", metavar="FILE",
+                   help="record the session's inputs, for `run CONFIG --replay FILE`")
+    p.add_argument("--substeps", type=int, metavar="N",
+                   help="solver steps per frame (default: as many as keep about 30 FPS, at most "
+                        "real time)")
 
     p = sub.add_parser("check", help="validate a config and print it fully resolved as TOML")
     p.add_argument("config", help="scene TOML file")
@@ -130,16 +146,37 @@ def dispatch(args) -> int:
 
         cfg = _load(args)
         out = args.out or os.path.join("output", cfg.name)
-        return run(cfg, out, arch=_arch(args, cfg), quiet=args.quiet)
+        source = None
+        if args.replay:
+            from .gui.replay import Replay
+
+            if args.steps is not None:
+                raise UserError("expected --steps or --replay, not both", source="--replay")
+            source = Replay(args.replay, cfg)
+        return run(cfg, out, arch=_arch(args, cfg), quiet=args.quiet, source=source)
+    if args.command == "view":
+        from .gui.app import view
+
+        _positive(args.max_frames, "--max-frames")
+        _positive(args.substeps, "--substeps")
+        cfg = _load(args)
+        return view(cfg, arch=_arch(args, cfg), max_frames=args.max_frames, save_state=args.save_state,
+                    record=args.record, record_input=args.record_input, substeps=args.substeps)
     raise UserError(f"unknown command {args.command!r}")
 
 
 def default_demo() -> int:
     """No arguments: the live window where there is a display, else a headless MP4 (CONTRACT.md)."""
     from . import config
+    from .gui.app import WindowUnavailable, has_display, view
     from .runner import run
 
     cfg = config.load(find_config(DEFAULT_CONFIG))
+    if has_display():
+        try:
+            return view(cfg, arch=cfg["simulation"]["arch"])
+        except WindowUnavailable as e:
+            print(f"note: {e.detail}; writing the demo as a video instead", file=sys.stderr)
     out = "media/demo"
     status = run(cfg, out, arch=cfg["simulation"]["arch"], quiet=False)
     if status == 0:

@@ -271,6 +271,7 @@ def _derive(values: dict, missing: set, given: set, source: str) -> None:
         raise UserError(f"expected a support radius larger than fluid.spacing = {fluid['spacing']}, got "
                         f"{fluid['smoothing_radius']}", source=source, key="fluid.smoothing_radius")
     defaults.DERIVE[sim["solver"]](values, missing)
+    defaults.derive_interaction(values, missing)
     if "simulation.steps" in missing:
         sim["steps"] = max(1, math.ceil(sim["duration"] / sim["dt"] - 1e-9))
     elif "simulation.duration" in given:

@@ -85,6 +85,26 @@ def muller03_stability_bound(config: dict) -> tuple[float, str]:
     return cfl, how
 
 
+# The mouse force (forcing.py) scales with the scene like everything else: a reach proportional to the
+# container, an acceleration proportional to gravity, and a damping rate that lets the grabbed fluid
+# follow the cursor at up to v_ref (terminal relative speed = strength / damping).
+INTERACTION_RADIUS_FRACTION = 0.08
+INTERACTION_STRENGTH_OVER_G = 5.0
+
+
+def derive_interaction(config: dict, missing: set) -> None:
+    """Fill the `interaction.*` keys the config left out (any solver)."""
+    inter, sim, dom = config["interaction"], config["simulation"], config["domain"]
+    if "interaction.radius" in missing:
+        diagonal = math.dist(dom["lower"], dom["upper"])
+        inter["radius"] = round_sig(INTERACTION_RADIUS_FRACTION * diagonal, 3)
+    if "interaction.strength" in missing:
+        g = math.sqrt(sum(a * a for a in sim["gravity"])) or FALLBACK_GRAVITY
+        inter["strength"] = round_sig(INTERACTION_STRENGTH_OVER_G * g, 3)
+    if "interaction.damping" in missing:
+        inter["damping"] = round_sig(inter["strength"] / reference_speed(config), 3)
+
+
 # Per solver: the function that fills its scale-dependent defaults, and its stability bound.
 DERIVE = {"muller03": derive_muller03}
 STABILITY_BOUND = {"muller03": muller03_stability_bound}

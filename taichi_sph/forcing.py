@@ -10,6 +10,16 @@ per particle when inactive and needs no recompilation when it changes.
 """
 import taichi as ti
 
+FULL = 0.5  # full strength out to this fraction of the radius, then a smooth fade to zero at the ring
+CORE = 0.25  # inside this fraction the pull is a spring (no flip of direction at the very centre)
+
+
+@ti.func
+def fade(q):
+    """1 for q ≤ FULL, then smoothstep down to 0 at q = 1 (zero slope at both ends)."""
+    s = ti.min(ti.max((q - FULL) / (1.0 - FULL), 0.0), 1.0)
+    return 1.0 - s * s * (3.0 - 2.0 * s)
+
 
 @ti.data_oriented
 class Forcing:
@@ -47,9 +57,8 @@ class Forcing:
             dist = offset.norm()
             radius = self.radius[None]
             if dist < radius:
-                q = 1.0 - (dist / radius) ** 2
-                w = q * q
-                toward = offset / ti.max(dist, 1e-6 * radius)
+                w = fade(dist / radius)
+                toward = offset / ti.max(dist, CORE * radius)
                 a = w * (self.mode[None] * self.strength[None] * toward
                          - self.damping[None] * (v - self.velocity[None]))
         return a

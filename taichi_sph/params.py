@@ -145,9 +145,19 @@ PARAMS: list[Param] = [
     P("output.video", "bool", True, "write video.mp4"),
     P("output.frames", "bool", False, "write frames/frame_NNNNN.png"),
     P("output.states", "bool", False, "write states/frame_NNNNN.npz"),
+    # --- interaction (the mouse in the window; recorded with each input, so replays match) -------
+    P("interaction.radius", "float", DERIVED,
+      "reach of the mouse force; derived: 0.08 × the container's diagonal", "m", lo=0.0,
+      lo_open=True, live=True),
+    P("interaction.strength", "float", DERIVED,
+      "peak acceleration of the mouse force; derived: 5 |g| (5 × 9.81 without gravity)", "m/s²",
+      lo=0.0, live=True),
+    P("interaction.damping", "float", DERIVED,
+      "damping of the velocity relative to the cursor; derived: strength / v_ref, so that fluid "
+      "follows the cursor at up to the free-fall speed", "1/s", lo=0.0, live=True),
 ]
 
-SECTIONS = ("simulation", "fluid", "domain", "boundary", "render", "output")
+SECTIONS = ("simulation", "fluid", "domain", "boundary", "render", "output", "interaction")
 TABLE_ARRAYS = ("block",)  # [[block]] etc.: arrays of tables
 
 BY_KEY: dict[str, Param] = {p.key: p for p in PARAMS}

@@ -78,7 +78,10 @@ class Outputs:
         self.stats.close()
 
 
-def run(cfg, out: str, arch: str, quiet: bool = False) -> int:
+def run(cfg, out: str, arch: str, quiet: bool = False, source=None) -> int:
+    """`source`: an input source that drives the frames instead of the config's schedule (a replay
+    of a window session, gui/replay.py): `source.schedule(sim, outputs)` yields the step count at
+    each output frame, having taken the steps itself, and `source.total_steps` is the last one."""
     out = prepare_out_dir(out)
     files.write_text(os.path.join(out, "config.toml"), cfg.to_toml())
     actual = runtime.init(arch)
@@ -88,8 +91,8 @@ def run(cfg, out: str, arch: str, quiet: bool = False) -> int:
     started = time.perf_counter()
     outputs = Outputs(out, cfg, sim)
     status, code, message = "ok", 0, None
-    schedule = frame_steps(cfg)
-    total = cfg["simulation"]["steps"]
+    schedule = frame_steps(cfg) if source is None else source.schedule(sim, outputs)
+    total = cfg["simulation"]["steps"] if source is None else source.total_steps
     try:
         for index, step in enumerate(schedule):
             sim.advance(step - sim.step_count)

@@ -85,6 +85,19 @@ class ParticleView:
         self.camera.up(0.0, 1.0, 0.0)
         self.camera.fov(40)
 
+    # --- 2D screen mapping (for the window's mouse and overlays) --------------------------------
+    def screen_to_world(self, u: float, v: float) -> list[float]:
+        """2D: the world point under canvas coordinates (u, v) in [0, 1]², y up."""
+        return [(u * self.width - self.offset[0]) / self.scale + self.lower[0],
+                (v * self.height - self.offset[1]) / self.scale + self.lower[1]]
+
+    def world_to_screen(self, points):
+        """2D: canvas coordinates (y up, [0, 1]²) of world points, an (N, 2) array."""
+        import numpy as np
+
+        px = (np.asarray(points, np.float64) - self.lower) * self.scale + self.offset
+        return px / [self.width, self.height]
+
     # --- colours -------------------------------------------------------------------------------
     @ti.func
     def _value(self, i, field: ti.template()):

@@ -1,0 +1,258 @@
+"""`taichi-sph view`: the frame loop of the live window.
+
+Each frame: read the keys, the panel and the mouse into one frame record; apply it to the simulation
+with replay.apply_frame (the same function a headless replay uses); draw the fluid and the mouse's
+ring; record the frame if asked; show it. The Simulation is the one `run` builds from the same
+config, so the window shows the same physics as headless runs, whatever the solver.
+"""
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+from ..errors import UserError
+
+WINDOW_TITLE = "taichi-sph"
+
+
+class WindowUnavailable(UserError):
+    """No display, or GGUI could not open a window (no Vulkan)."""
+
+
+def has_display() -> bool:
+    if sys.platform in ("darwin", "win32"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def scene_files(current: str) -> list[tuple[str, str]]:
+    """(path, name) of the scenes the panel offers: the repository's configs/ and the current folder."""
+    from ..cli import REPO_ROOT
+
+    folders = [REPO_ROOT / "configs"]
+    if os.path.isfile(current):
+        folders.append(Path(current).resolve().parent)
+    found = {}
+    for folder in folders:
+        for path in sorted(folder.glob("*.toml")) if folder.is_dir() else ():
+            found.setdefault(path.stem, str(path))
+    return [(path, name) for name, path in sorted(found.items())]
+
+
+def view(cfg, arch: str, max_frames: int | None = None, save_state: str | None = None,
+         record: str | None = None, record_input: str | None = None, substeps: int | None = None) -> int:
+    for path, flag in ((save_state, "--save-state"), (record, "--record"), (record_input, "--record-input")):
+        folder = os.path.dirname(os.path.abspath(path)) if path else None
+        if folder and not (os.path.isdir(folder) and os.access(folder, os.W_OK)):
+            raise UserError(f"cannot write {path}: expected an existing, writable folder", source=flag)
+    if not has_display():
+        raise WindowUnavailable("no display (neither DISPLAY nor WAYLAND_DISPLAY is set): expected a "
+                                "desktop session; `taichi-sph run CONFIG` works without one",
+                                source="view")
+    from .. import runtime
+    from ..render.ggui import ensure_runtime_dir
+
+    runtime.init(arch)
+    ensure_runtime_dir()
+    app = App(cfg, max_frames=max_frames, save_state=save_state, record=record,
+              record_input=record_input, substeps=substeps)
+    return app.run()
+
+
+class App:
+    def __init__(self, cfg, max_frames=None, save_state=None, record=None, record_input=None,
+                 substeps=None):
+        import taichi as ti
+
+        from .controls import Panel
+        from .overlay import Ring
+        from .pacing import Pacer
+        from .recording import ScreenRecorder
+        from .replay import InputLog
+
+        self.width, self.height = cfg["render"]["width"], cfg["render"]["height"]
+        try:
+            self.window = ti.ui.Window(WINDOW_TITLE, (self.width, self.height), vsync=False,
+                                       fps_limit=240)
+        except Exception as e:  # GGUI raises plain Exceptions (no Vulkan, no X server, ...)
+            raise WindowUnavailable(f"cannot open a GGUI window: {e}", source="view") from None
+        self.gui = self.window.get_gui()
+        self.panel = Panel(self.width, self.height)
+        self.ring = Ring(self.height)
+        self.pacer = Pacer(substeps)
+        self.recorder = ScreenRecorder(cfg["render"]["fps"])
+        self.max_frames, self.save_state = max_frames, save_state
+        self.scenes = scene_files(cfg.source)
+        self.load(cfg)
+        self.input_log = InputLog(record_input, cfg) if record_input else None
+        if record:
+            self.recorder.start(record, self.width, self.height)
+        self.frames = 0
+
+    # --- scenes --------------------------------------------------------------------------------
+    def load(self, cfg):
+        from ..render.ggui import ParticleView
+        from ..simulation import Simulation
+        from . import live
+        from .camera import OrbitCamera
+        from .pointer import Pointer
+
+        self.cfg = cfg
+        self.scene_name = cfg.name
+        self.sim = Simulation(cfg)
+        self.view = ParticleView(self.sim, self.width, self.height, cfg["render"]["color_by"])
+        self.orbit = OrbitCamera(self.view) if self.sim.dim == 3 else None
+        self.pointer = Pointer(self.sim, self.view, self.orbit)
+        self.color_by = cfg["render"]["color_by"]
+        self.base_radius, self.particle_scale = self.view.radius, 1.0
+        # Read back from the fields: the f32 values round-trip exactly through the sliders.
+        self.values = {key: live.get(self.sim, key) for key in live.keys(self.sim)}
+        self.initial = dict(self.values)
+        self.paused, self.diverged, self.message = False, False, None
+        self.recorded_view = {}
+
+    def switch(self, path: str):
+        from .. import config
+
+        try:
+            cfg = config.load(path)
+        except UserError as e:
+            self.message = str(e)
+            return
+        if self.input_log is not None:
+            print(f"the input recording {self.input_log.path} ends at the change of scene",
+                  file=sys.stderr)
+            self.input_log.close()
+            self.input_log = None
+        self.load(cfg)
+
+    # --- the loop ------------------------------------------------------------------------------
+    def run(self) -> int:
+        from ..io import files
+
+        # Ctrl-C ends the session after the frame in hand, so that the video, the input recording
+        # and the saved state all stop at the same frame; a second Ctrl-C interrupts at once.
+        self.interrupted = False
+
+        def interrupt(signum, frame):
+            if self.interrupted:
+                raise KeyboardInterrupt
+            self.interrupted = True
+
+        previous = signal.signal(signal.SIGINT, interrupt)
+        self.last = time.perf_counter()
+        try:
+            while self.window.running and not self.interrupted and self.frame():
+                self.frames += 1
+                if self.max_frames and self.frames >= self.max_frames:
+                    break
+        except KeyboardInterrupt:
+            pass
+        finally:
+            signal.signal(signal.SIGINT, previous)
+            self.recorder.stop()
+            if self.input_log is not None:
+                self.input_log.close()
+            if self.save_state:
+                files.write_npz(self.save_state, self.sim.state())
+        if self.interrupted:
+            print("interrupted", file=sys.stderr)
+            return 130
+        return 3 if self.diverged else 0
+
+    def frame(self) -> bool:
+        """One frame; False when the window should close."""
+        import taichi as ti
+
+        from .controls import Requests, handle_keys, next_color
+        from .replay import apply_frame
+
+        window = self.window
+        keys = [e.key for e in window.get_events(ti.ui.PRESS)]
+        window.get_events(ti.ui.RELEASE)  # drop them: buttons and keys are polled
+        req = Requests()
+        handle_keys(keys, window.is_pressed(ti.ui.SHIFT), self.pointer, req)
+        u, v = window.get_cursor_pos()
+        pressed = any(key in ("LMB", "RMB", "MMB") for key in keys)
+        self.panel.watch(u, v, window.is_pressed(ti.ui.LMB), pressed)
+        if self.panel.visible:
+            self.panel.draw(self.gui, self, req)
+        if req.quit:
+            return False
+        if req.scene:
+            self.switch(req.scene)
+            return True
+        if req.record:
+            self.recorder.toggle(self.scene_name, self.width, self.height)
+        if req.panel:
+            self.panel.visible = not self.panel.visible
+        if req.next_color:
+            self.color_by = next_color(self.color_by)
+            self.view.range.hi = 0.0  # a new field gets its own range at once
+        if req.pause:
+            self.paused = not self.paused
+        if req.step:
+            self.paused = True
+        if req.reset:
+            self.diverged, self.message = False, None
+        steps = 1 if req.step else 0 if self.paused else self.pacer.steps
+        self.values.update(req.set)
+        dt = self.values["simulation.dt"]
+        mouse = self.pointer.update(window, self.panel, steps, dt, pressed)
+
+        record = {"steps": steps}
+        for name, value in (("keys", keys), ("set", req.set), ("reset", req.reset), ("mouse", mouse),
+                            ("view", self._view_changes())):
+            if value:
+                record[name] = value
+        started = time.perf_counter()
+        apply_frame(self.sim, record)
+        ti.sync()
+        step_seconds = time.perf_counter() - started
+        if self.input_log is not None:
+            self.input_log.write(record)
+        self._check()
+
+        self.view.radius = self.base_radius * self.particle_scale
+        self.view.draw(window, self.color_by)
+        outline = self.pointer.outline()
+        if outline is not None:
+            self.ring.draw(window.get_canvas(), outline, self.pointer.mode)
+        if self.panel.check_pending and self.panel.visible:
+            self.panel.check_place(window.get_image_buffer_as_numpy())
+        self.recorder.capture(window)
+        window.show()
+
+        now = time.perf_counter()
+        self.pacer.update(steps, step_seconds, now - self.last, dt)
+        self.last, self.last_steps = now, steps
+        return True
+
+    def _view_changes(self) -> dict:
+        """The view settings that changed since the last frame (all of them at first)."""
+        current = {"color_by": self.color_by, "particle_scale": self.particle_scale}
+        if self.orbit is not None:
+            current["camera"] = self.orbit.state()
+        changed = {k: v for k, v in current.items() if self.recorded_view.get(k) != v}
+        self.recorded_view.update(changed)
+        return changed
+
+    def _check(self):
+        stats = self.sim.stats()
+        self.max_speed = stats["max_speed"]
+        if stats["problem"] and not self.diverged:
+            self.diverged, self.paused = True, True
+            self.message = (f"diverged at step {self.sim.step_count} (t = {self.sim.time:.4g} s): "
+                            f"{stats['problem']}. Paused: R resets.")
+            print(f"error: {self.message}", file=sys.stderr)
+
+    def status_lines(self) -> list[str]:
+        pacer, n = self.pacer, self.sim.n
+        steps = getattr(self, "last_steps", 0)
+        rate = n * steps * pacer.fps
+        pace = "paused" if self.paused else f"{pacer.sim_rate:.2g}x real time"
+        return [f"{pacer.fps:.1f} FPS   {n:,} particles",
+                f"t = {self.sim.time:.3f} s   {pace}",
+                f"{steps} steps/frame   {rate / 1e6:.2f} M particle-steps/s",
+                f"max |v| = {getattr(self, 'max_speed', 0.0):.2f} m/s"]
