@@ -120,6 +120,7 @@ class Session:
                                      cwd=folder)
         self.wid = self._window()
         self.wait_frames(3)
+        self.move(5, 5)  # without a window manager, keys go to the window under the pointer
 
     def _window(self, timeout=300) -> str:
         deadline = time.monotonic() + timeout
@@ -482,3 +483,30 @@ def test_ctrl_c_closes_the_window_with_its_outputs(orbit_session):
     assert code == 130
     assert len(iio.imread(folder / "orbit.mp4", index=None)) == len(s.records())
     assert int(s.saved()["step"]) == sum(r["steps"] for r in s.records())
+
+
+# --- the bare command ---------------------------------------------------------------------------------
+def test_bare_command_opens_the_dam_break_window_where_there_is_a_display(xserver, tmp_path):
+    """`taichi-sph` with a display: the live window of configs/dam_break_2d.toml (CONTRACT.md)."""
+    output = open(tmp_path / "demo.out", "w+")
+    proc = subprocess.Popen(CLI, env=xserver, cwd=tmp_path, stdout=output, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 300
+        title = ""
+        while "FPS" not in title:  # GGUI adds the frame rate to the title once frames run
+            assert proc.poll() is None and time.monotonic() < deadline, "no running window"
+            time.sleep(0.5)
+            found = subprocess.run(["xdotool", "search", "--name", "taichi-sph"], env=xserver,
+                                   capture_output=True, text=True).stdout.split()
+            if found:
+                title = subprocess.run(["xdotool", "getwindowname", found[0]], env=xserver,
+                                       capture_output=True, text=True).stdout
+        for args in (("mousemove", "--window", found[0], 20, 20), ("key", "Escape")):
+            subprocess.run(["xdotool", *map(str, args)], env=xserver, check=True, timeout=60)
+        assert proc.wait(timeout=120) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    output.seek(0)
+    text = output.read()
+    assert " frames" in text and not (tmp_path / "media").exists(), text

@@ -11,7 +11,22 @@ import sys
 import time
 from pathlib import Path
 
+import taichi as ti
+
+from .. import config, runtime
+from ..cli import REPO_ROOT
 from ..errors import UserError
+from ..io import files
+from ..render.ggui import ParticleView, ensure_runtime_dir
+from ..simulation import Simulation
+from . import live
+from .camera import OrbitCamera
+from .controls import Panel, Requests, handle_keys, next_color
+from .overlay import Ring
+from .pacing import Pacer, SessionTiming
+from .pointer import Pointer
+from .recording import ScreenRecorder
+from .replay import InputLog, apply_frame
 
 WINDOW_TITLE = "taichi-sph"
 
@@ -28,8 +43,6 @@ def has_display() -> bool:
 
 def scene_files(current: str) -> list[tuple[str, str]]:
     """(path, name) of the scenes the panel offers: the repository's configs/ and the current folder."""
-    from ..cli import REPO_ROOT
-
     folders = [REPO_ROOT / "configs"]
     if os.path.isfile(current):
         folders.append(Path(current).resolve().parent)
@@ -50,9 +63,6 @@ def view(cfg, arch: str, max_frames: int | None = None, save_state: str | None =
         raise WindowUnavailable("no display (neither DISPLAY nor WAYLAND_DISPLAY is set): expected a "
                                 "desktop session; `taichi-sph run CONFIG` works without one",
                                 source="view")
-    from .. import runtime
-    from ..render.ggui import ensure_runtime_dir
-
     runtime.init(arch)
     ensure_runtime_dir()
     app = App(cfg, max_frames=max_frames, save_state=save_state, record=record,
@@ -63,14 +73,6 @@ def view(cfg, arch: str, max_frames: int | None = None, save_state: str | None =
 class App:
     def __init__(self, cfg, max_frames=None, save_state=None, record=None, record_input=None,
                  substeps=None):
-        import taichi as ti
-
-        from .controls import Panel
-        from .overlay import Ring
-        from .pacing import Pacer
-        from .recording import ScreenRecorder
-        from .replay import InputLog
-
         self.width, self.height = cfg["render"]["width"], cfg["render"]["height"]
         try:
             self.window = ti.ui.Window(WINDOW_TITLE, (self.width, self.height), vsync=False,
@@ -81,6 +83,7 @@ class App:
         self.panel = Panel(self.width, self.height)
         self.ring = Ring(self.height)
         self.pacer = Pacer(substeps)
+        self.timing = SessionTiming()
         self.recorder = ScreenRecorder(cfg["render"]["fps"])
         self.max_frames, self.save_state = max_frames, save_state
         self.scenes = scene_files(cfg.source)
@@ -88,16 +91,10 @@ class App:
         self.input_log = InputLog(record_input, cfg) if record_input else None
         if record:
             self.recorder.start(record, self.width, self.height)
-        self.frames = 0
+        self.frames = self.last_steps = 0
 
     # --- scenes --------------------------------------------------------------------------------
     def load(self, cfg):
-        from ..render.ggui import ParticleView
-        from ..simulation import Simulation
-        from . import live
-        from .camera import OrbitCamera
-        from .pointer import Pointer
-
         self.cfg = cfg
         self.scene_name = cfg.name
         self.sim = Simulation(cfg)
@@ -111,10 +108,9 @@ class App:
         self.initial = dict(self.values)
         self.paused, self.diverged, self.message = False, False, None
         self.recorded_view = {}
+        self.max_speed = 0.0
 
     def switch(self, path: str):
-        from .. import config
-
         try:
             cfg = config.load(path)
         except UserError as e:
@@ -129,8 +125,6 @@ class App:
 
     # --- the loop ------------------------------------------------------------------------------
     def run(self) -> int:
-        from ..io import files
-
         # Ctrl-C ends the session after the frame in hand, so that the video, the input recording
         # and the saved state all stop at the same frame; a second Ctrl-C interrupts at once.
         self.interrupted = False
@@ -145,6 +139,7 @@ class App:
         try:
             while self.window.running and not self.interrupted and self.frame():
                 self.frames += 1
+                self.timing.frame(self.last_steps, self.values["simulation.dt"])
                 if self.max_frames and self.frames >= self.max_frames:
                     break
         except KeyboardInterrupt:
@@ -156,6 +151,7 @@ class App:
                 self.input_log.close()
             if self.save_state:
                 files.write_npz(self.save_state, self.sim.state())
+        print(self.timing.summary(self.sim.n), file=sys.stderr)
         if self.interrupted:
             print("interrupted", file=sys.stderr)
             return 130
@@ -163,11 +159,6 @@ class App:
 
     def frame(self) -> bool:
         """One frame; False when the window should close."""
-        import taichi as ti
-
-        from .controls import Requests, handle_keys, next_color
-        from .replay import apply_frame
-
         window = self.window
         keys = [e.key for e in window.get_events(ti.ui.PRESS)]
         window.get_events(ti.ui.RELEASE)  # drop them: buttons and keys are polled
@@ -249,10 +240,10 @@ class App:
 
     def status_lines(self) -> list[str]:
         pacer, n = self.pacer, self.sim.n
-        steps = getattr(self, "last_steps", 0)
+        steps = self.last_steps
         rate = n * steps * pacer.fps
         pace = "paused" if self.paused else f"{pacer.sim_rate:.2g}x real time"
         return [f"{pacer.fps:.1f} FPS   {n:,} particles",
                 f"t = {self.sim.time:.3f} s   {pace}",
                 f"{steps} steps/frame   {rate / 1e6:.2f} M particle-steps/s",
-                f"max |v| = {getattr(self, 'max_speed', 0.0):.2f} m/s"]
+                f"max |v| = {self.max_speed:.2f} m/s"]

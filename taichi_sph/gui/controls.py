@@ -137,11 +137,10 @@ class Panel:
 
             g.text("Mouse")
             pointer = app.pointer
-            for name, lo, hi in (("radius", 0.1, 4.0), ("strength", 0.0, 5.0), ("damping", 0.0, 5.0)):
-                initial = float(app.cfg["interaction"][name])
-                value = g.slider_float(_label(f"interaction.{name}"), getattr(pointer, name),
-                                       lo * initial, hi * initial)
-                setattr(pointer, name, value)
+            for name in ("radius", "strength", "damping"):  # carried by each frame's mouse record
+                lo, hi = _around(float(app.cfg["interaction"][name]))
+                setattr(pointer, name, g.slider_float(_label(f"interaction.{name}"),
+                                                      getattr(pointer, name), lo, hi))
 
             g.text("Particles")
             app.particle_scale = g.slider_float("size", app.particle_scale, 0.25, 3.0)

@@ -47,3 +47,34 @@ class Pacer:
 
 def _average(old, new):
     return new if old is None else (1.0 - SMOOTHING) * old + SMOOTHING * new
+
+
+class SessionTiming:
+    """The averages over a whole session, said on exit (the first frames compile: left out)."""
+
+    SKIP = 10
+
+    def __init__(self):
+        self.frames, self.steps, self.sim_seconds, self.started = 0, 0, 0.0, None
+
+    def frame(self, steps: int, dt: float):
+        import time
+
+        self.frames += 1
+        if self.frames == self.SKIP:
+            self.started = time.perf_counter()
+        elif self.frames > self.SKIP:
+            self.steps += steps
+            self.sim_seconds += steps * dt
+
+    def summary(self, particles: int) -> str:
+        import time
+
+        counted = self.frames - self.SKIP
+        if counted <= 0:
+            return f"{self.frames} frames"
+        wall = time.perf_counter() - self.started
+        return (f"{self.frames} frames; after the first {self.SKIP}: {counted / wall:.1f} FPS, "
+                f"{self.steps / counted:.1f} steps per frame, "
+                f"{particles * self.steps / wall / 1e6:.2f} M particle-steps/s, "
+                f"{self.sim_seconds / wall:.3g}x real time")

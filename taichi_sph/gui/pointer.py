@@ -61,7 +61,7 @@ class Pointer:
         if pressed or not (left or right or middle):
             self.owner = None
             self.previous = self.velocity = None
-        elif self.owner is None:
+        if (left or right or middle) and self.owner is None:
             self.owner = self._claim(panel.contains(u, v), left, right, middle, shift)
         if self.owner == "camera" and self.cursor is not None:
             du, dv = u - self.cursor[0], v - self.cursor[1]

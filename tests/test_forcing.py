@@ -1,0 +1,127 @@
+"""The mouse force (forcing.py): what a grab must do, in 2D around the cursor and in 3D around a ray."""
+import numpy as np
+import pytest
+import taichi as ti
+
+from taichi_sph.forcing import Forcing
+
+N = 1024
+RADIUS, STRENGTH, DAMPING = 0.2, 50.0, 10.0
+
+
+@ti.data_oriented
+class Probe:
+    """The acceleration the force gives particles at chosen positions and velocities."""
+
+    def __init__(self, dim):
+        self.forcing = Forcing(dim)
+        self.x = ti.Vector.field(dim, ti.f32, N)
+        self.v = ti.Vector.field(dim, ti.f32, N)
+        self.a = ti.Vector.field(dim, ti.f32, N)
+
+    @ti.kernel
+    def _evaluate(self):
+        for i in self.x:
+            self.a[i] = self.forcing.acceleration(self.x[i], self.v[i])
+
+    def __call__(self, x, v=None) -> np.ndarray:
+        x = np.asarray(x, np.float32)
+        pad = np.zeros((N, x.shape[1]), np.float32)
+        xs, vs = pad.copy(), pad.copy()
+        xs[:len(x)] = x
+        if v is not None:
+            vs[:len(x)] = v
+        self.x.from_numpy(xs)
+        self.v.from_numpy(vs)
+        self._evaluate()
+        return self.a.to_numpy()[:len(x)]
+
+
+@pytest.fixture(scope="module")
+def probes():
+    return {2: Probe(2), 3: Probe(3)}
+
+
+def grab(probe, mode, origin, direction=None, velocity=None):
+    dim = probe.forcing.dim
+    probe.forcing.set(True, origin=origin, direction=direction or [0.0] * dim,
+                      velocity=velocity or [0.0] * dim, mode=mode, radius=RADIUS, strength=STRENGTH,
+                      damping=DAMPING)
+
+
+def ring_points(centre, distances, seed=0):
+    rng = np.random.default_rng(seed)
+    angle = rng.uniform(0, 2 * np.pi, len(distances))
+    unit = np.stack([np.cos(angle), np.sin(angle)], 1)
+    return np.asarray(centre) + distances[:, None] * unit, unit
+
+
+@pytest.mark.parametrize("mode", [1.0, -1.0])
+def test_pull_and_push_act_along_the_line_to_the_cursor_and_fade_to_zero_at_the_ring(probes, mode):
+    probe = probes[2]
+    centre = [0.5, 0.4]
+    grab(probe, mode, centre)
+    d = np.linspace(0.0, 1.5 * RADIUS, 601)
+    x, unit = ring_points(centre, d)
+    a = probe(x)
+    radial = (a * unit).sum(1)  # outward component
+    tangential = a[:, 0] * unit[:, 1] - a[:, 1] * unit[:, 0]
+    inside = (d > 1e-3) & (d < RADIUS)
+    # Left button (+1) pulls towards the cursor, right (−1) pushes away; never sideways.
+    assert np.all(-mode * radial[inside] > 0)
+    assert np.abs(tangential).max() < 1e-4 * STRENGTH
+    magnitude = np.linalg.norm(a, axis=1)
+    # The peak is the configured strength; nothing beyond the ring; a smooth fade into it.
+    assert magnitude.max() == pytest.approx(STRENGTH, rel=1e-5)
+    assert np.all(magnitude[d >= RADIUS] == 0.0)
+    # Zero slope at the ring: 1% inside it, the force is down to a fraction of a percent.
+    near_ring = (d > 0.99 * RADIUS) & (d < RADIUS)
+    assert magnitude[near_ring].max() < 0.005 * STRENGTH
+    assert np.abs(np.diff(magnitude)).max() < 0.05 * STRENGTH, "the force jumps somewhere"
+    # Grabbed fluid is held: the inner half feels the full pull, and the very centre no kick.
+    core = (d > 0.25 * RADIUS) & (d < 0.5 * RADIUS)
+    assert magnitude[core].min() == pytest.approx(STRENGTH, rel=1e-5)
+    assert magnitude[0] < 1e-3 * STRENGTH
+
+
+def test_velocity_relative_to_the_cursor_is_damped(probes):
+    probe = probes[2]
+    cursor_velocity = [1.0, -0.5]
+    grab(probe, 1.0, [0.5, 0.4], velocity=cursor_velocity)
+    # Particles at the cursor (no pull there), moving in every direction.
+    rng = np.random.default_rng(1)
+    v = rng.normal(0.0, 2.0, (200, 2))
+    a = probe(np.tile([0.5, 0.4], (200, 1)), v)
+    relative = v - cursor_velocity
+    np.testing.assert_allclose(a, -DAMPING * relative, rtol=1e-4, atol=1e-4)
+    # Moving with the cursor, a particle feels nothing: it is carried, not braked.
+    assert np.abs(probe([[0.5, 0.4]], [cursor_velocity])).max() < 1e-4
+
+
+def test_inactive_force_is_zero(probes):
+    probe = probes[2]
+    probe.forcing.set(False)
+    x, _ = ring_points([0.5, 0.4], np.linspace(0.0, RADIUS, 50))
+    assert np.all(probe(x) == 0.0)
+
+
+def test_3d_force_acts_around_the_ray_through_the_cursor(probes):
+    probe = probes[3]
+    camera, direction = np.array([0.2, 1.0, 2.0]), np.array([0.1, -0.4, -1.0])
+    direction /= np.linalg.norm(direction)
+    grab(probe, 1.0, camera.tolist(), direction.tolist())
+    rng = np.random.default_rng(2)
+    depth = rng.uniform(0.5, 3.0, 300)  # in front of the camera, near and far
+    side = rng.normal(size=(300, 3))
+    side -= np.outer(side @ direction, direction)
+    side /= np.linalg.norm(side, axis=1)[:, None]
+    distance = rng.uniform(0.3, 0.9, 300) * RADIUS
+    x = camera + depth[:, None] * direction + distance[:, None] * side
+    a = probe(x)
+    # Pulled straight towards the ray, never along it, the same at every depth.
+    assert np.abs(a @ direction).max() < 1e-3 * STRENGTH
+    towards = -(a * side).sum(1)
+    assert np.all(towards > 0)
+    np.testing.assert_allclose(np.linalg.norm(a, axis=1), towards, rtol=1e-4)
+    far_from_ray = camera + 1.5 * direction + 1.2 * RADIUS * side[0]
+    assert np.all(probe([far_from_ray]) == 0.0)

@@ -1,0 +1,200 @@
+"""The window's parts without a window: the 3D ray, the panel's rectangle, the mouse's ownership
+rules, the steps per frame, and the input recordings' error handling."""
+import json
+
+import numpy as np
+import pytest
+
+from conftest import skip_or_fail
+from scenes import scene, simulation
+from taichi_sph import cli, config
+from taichi_sph.gui import controls, pacing
+from taichi_sph.gui.pointer import Pointer
+from taichi_sph.gui.replay import InputLog
+
+TANK = scene(2, [{"lower": [0.0, 0.0], "upper": [1.0, 0.2]}], fluid__spacing=0.02,
+             domain__upper=[1.0, 0.6])
+
+
+# --- the ray through the cursor ---------------------------------------------------------------------
+def test_ray_through_a_pixel_passes_through_what_is_drawn_there():
+    import taichi as ti
+
+    from taichi_sph.gui import camera
+    from taichi_sph.render.ggui import ensure_runtime_dir
+
+    ensure_runtime_dir()
+    width, height = 320, 200
+    try:
+        window = ti.ui.Window("ray", (width, height), show_window=False)
+    except Exception as e:  # no Vulkan
+        skip_or_fail(f"GGUI cannot render offscreen here: {e}")
+    cam = ti.ui.Camera()
+    cam.position(1.0, 2.0, 5.0)
+    cam.lookat(0.0, 0.0, 0.0)
+    cam.up(0.0, 1.0, 0.0)
+    cam.fov(40)
+    point = np.array([0.8, 0.5, 0.2])
+    dot = ti.Vector.field(3, ti.f32, 1)
+    dot[0] = point.tolist()
+    view = window.get_scene()
+    view.set_camera(cam)
+    view.ambient_light((1.0, 1.0, 1.0))
+    view.particles(dot, radius=0.03, color=(1.0, 1.0, 1.0))
+    window.get_canvas().scene(view)
+    image = window.get_image_buffer_as_numpy()  # (width, height, 4), y up
+    xs, ys = np.nonzero(image[:, :, 0] > 0.5)
+    assert len(xs) > 10, "the dot was not drawn"
+    u, v = (xs.mean() + 0.5) / width, (ys.mean() + 0.5) / height
+    origin, direction = camera.cursor_ray(cam, u, v, width / height)
+    np.testing.assert_allclose(origin, [1.0, 2.0, 5.0], atol=1e-5)
+    offset = point - origin
+    miss = np.linalg.norm(offset - (offset @ direction) * direction)
+    pixel = np.linalg.norm(offset) * 2 * np.tan(np.radians(20)) / height  # one pixel at that depth
+    assert miss < 1.5 * pixel, (miss, pixel)
+    np.testing.assert_allclose(camera.project(cam, [point], width / height)[0], [u, v], atol=1.5 / height)
+
+
+# --- the panel's rectangle -------------------------------------------------------------------------
+def test_panel_rectangle_follows_where_the_panel_is_drawn():
+    panel = controls.Panel(400, 300)
+    left, top, w, h = panel.rect
+    inside = ((left + w / 2) / 400, 1 - (top + h / 2) / 300)
+    assert panel.contains(*inside) and not panel.contains(0.1, 0.5)
+    panel.visible = False
+    assert not panel.contains(*inside)
+    panel.visible = True
+    # After a press on the panel, its title bar is looked for where the rectangle says.
+    image = np.zeros((400, 300, 4), np.float32)  # (width, height), y up, like GGUI's buffer
+    image[int(left):int(left + w), 300 - int(top) - controls.TITLE_PX:300 - int(top), :3] = controls.TITLE_COLOR
+    panel.watch(*inside, held=True, pressed=True)
+    panel.watch(*inside, held=False, pressed=False)
+    assert panel.check_pending
+    panel.check_place(image)
+    assert panel.generation == 0 and panel.name == controls.TITLE
+    # Dragged away (no title bar there any more): re-created at its place under a new name.
+    panel.watch(*inside, held=True, pressed=True)
+    panel.watch(*inside, held=False, pressed=False)
+    panel.check_place(np.zeros_like(image))
+    assert panel.generation == 1 and panel.name != controls.TITLE
+
+
+# --- the mouse ----------------------------------------------------------------------------------------
+class FakeWindow:
+    def __init__(self):
+        self.cursor, self.down = (0.5, 0.5), set()
+
+    def get_cursor_pos(self):
+        return self.cursor
+
+    def is_pressed(self, *keys):
+        return any(k in self.down for k in keys)
+
+
+@pytest.fixture(scope="module")
+def pointer_setup():
+    from taichi_sph.render.ggui import ParticleView
+
+    sim = simulation(TANK)
+    view = ParticleView(sim, 400, 300)
+    return sim, view
+
+
+def test_mouse_drags_belong_to_what_they_started_on(pointer_setup):
+    sim, view = pointer_setup
+    pointer, window, panel = Pointer(sim, view), FakeWindow(), controls.Panel(400, 300)
+    dt = sim.config["simulation"]["dt"]
+    on_panel = ((panel.rect[0] + 10) / 400, 0.5)
+    # A press on the panel, dragged out over the fluid: the panel's, never a force.
+    window.cursor, window.down = on_panel, {"LMB"}
+    assert pointer.update(window, panel, 10, dt, pressed=True) is None
+    window.cursor = (0.2, 0.2)
+    assert pointer.update(window, panel, 10, dt) is None
+    assert pointer.outline() is None
+    # Released, then pressed over the fluid: a pull at the world point under the cursor.
+    window.down = set()
+    pointer.update(window, panel, 10, dt)
+    window.down = {"LMB"}
+    mouse = pointer.update(window, panel, 10, dt, pressed=True)
+    assert mouse["mode"] == 1
+    np.testing.assert_allclose(mouse["origin"][1], view.screen_to_world(0.2, 0.2))
+    assert pointer.outline() is not None
+    # A flick across the window carries fluid at most at the scene's free-fall speed.
+    window.cursor = (0.6, 0.6)
+    mouse = pointer.update(window, panel, 10, dt)
+    assert np.linalg.norm(mouse["velocity"]) == pytest.approx(pointer.max_speed, rel=1e-6)
+    # Paused (no steps), the mouse does nothing; the right button pushes.
+    assert pointer.update(window, panel, 0, dt) is None
+    window.down = {"RMB"}
+    assert pointer.update(window, panel, 10, dt, pressed=True)["mode"] == -1
+
+
+# --- steps per frame --------------------------------------------------------------------------------
+def run_pacer(pacer, step_seconds, draw_seconds, dt, frames=60):
+    for _ in range(frames):
+        steps = pacer.steps
+        pacer.update(steps, steps * step_seconds, steps * step_seconds + draw_seconds, dt)
+    return pacer.steps
+
+
+def test_auto_steps_fill_the_frame_but_never_run_ahead_of_real_time():
+    dt = 1e-3
+    # Fast machine: the fluid would run faster than real time; it is held to real time.
+    fast = pacing.Pacer()
+    steps = run_pacer(fast, 1e-6, 1.0 / 60, dt)
+    assert steps <= np.ceil(fast.frame_seconds / dt) and fast.sim_rate == pytest.approx(1.0, rel=0.1)
+    # Slow machine, quick drawing: about the target frame rate, most of it spent stepping.
+    assert run_pacer(pacing.Pacer(), 2e-3, 0.01, dt) == pytest.approx((1 / pacing.TARGET_FPS - 0.01) / 2e-3, abs=2)
+    # Drawing alone takes longer than a frame at MIN_FPS: one step, the window stays responsive.
+    assert run_pacer(pacing.Pacer(), 2e-3, 0.2, dt) == 1
+    # Fixed: exactly what was asked, whatever the timings.
+    assert run_pacer(pacing.Pacer(7), 1e-6, 0.2, dt) == 7
+
+
+# --- input recordings: bad ones are one error line, exit 2 ----------------------------------------------
+@pytest.fixture
+def tank_file(tmp_path):
+    path = tmp_path / "tank.toml"
+    path.write_text('[simulation]\ndim = 2\n[fluid]\nspacing = 0.02\n[domain]\nupper = [1.0, 0.6]\n'
+                    '[[block]]\nlower = [0.0, 0.0]\nupper = [1.0, 0.2]\n')
+    return path
+
+
+def replay_error(capsys, tank_file, recording, *extra):
+    code = cli.main(["run", str(tank_file), "--replay", str(recording), "--out", str(tank_file.parent / "o"),
+                     *extra])
+    err = capsys.readouterr().err.strip().splitlines()
+    return code, err
+
+
+def test_replay_of_a_missing_or_foreign_file_is_a_clear_error(tmp_path, tank_file, capsys):
+    code, err = replay_error(capsys, tank_file, tmp_path / "none.jsonl")
+    assert code == 2 and err == [f"error: {tmp_path / 'none.jsonl'}: no such file"]
+    junk = tmp_path / "junk.jsonl"
+    junk.write_text("not json\n")
+    code, err = replay_error(capsys, tank_file, junk)
+    assert code == 2 and len(err) == 1 and "line 1 is not JSON" in err[0]
+    junk.write_text(json.dumps({"frame": 0, "steps": 1}) + "\n")
+    code, err = replay_error(capsys, tank_file, junk)
+    assert code == 2 and "expected a taichi-sph input recording" in err[0]
+
+
+def test_replay_on_another_scene_names_what_differs(tmp_path, tank_file, capsys):
+    recording = tmp_path / "session.jsonl"
+    other = config.load(tank_file, ["fluid.viscosity=0.5"])
+    log = InputLog(str(recording), other)
+    log.write({"steps": 3})
+    log.close()
+    code, err = replay_error(capsys, tank_file, recording)
+    assert code == 2 and len(err) == 1 and "fluid.viscosity" in err[0], err
+    code, err = replay_error(capsys, tank_file, recording, "--steps", "5")
+    assert code == 2 and "--steps or --replay" in err[0]
+
+
+def test_view_without_a_display_says_so(tank_file, capsys, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr("sys.platform", "linux")
+    code = cli.main(["view", str(tank_file)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and err[0].startswith("error: view: no display")
