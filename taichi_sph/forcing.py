@@ -1,9 +1,15 @@
 """Mouse forcing: an external acceleration every solver adds while integrating.
 
 Inside a radius R around the cursor (2D), or around the ray from the camera through the cursor (3D),
-particles are pulled towards the cursor (mode +1) or pushed away (mode −1), and their velocity
-relative to the cursor is damped, so fluid is grabbed and carried rather than blown apart. Both fade
-with w(d) = (1 − (d/R)²)², which is zero, with zero slope, at the ring.
+particles are pulled towards the cursor (mode +1) or pushed away (mode −1) with the peak acceleration
+`strength`, and their velocity relative to the cursor is damped, so fluid is grabbed and carried
+rather than blown apart:
+
+    a = w(d/R) · (mode · strength · (c − x)/max(d, R/4) − damping · (v − v_cursor)),  d = |c − x|,
+
+with c the cursor (or the nearest point of the ray). w is 1 out to R/2 (the grab holds its fluid
+firmly) and then falls by a smoothstep to 0, with zero slope, at the ring; inside R/4 the pull is a
+spring, so fluid gathered at the cursor is not flung back and forth across its centre.
 
 The state lives in fields set between steps (by the window, or by a replay), so it costs one branch
 per particle when inactive and needs no recompilation when it changes.

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from conftest import skip_or_fail
-from taichi_sph import config
+from taichi_sph import config, defaults
 from taichi_sph.simulation import Simulation
 
 CLI = [sys.executable, "-m", "taichi_sph"]
@@ -259,13 +259,15 @@ def test_left_drag_pulls_fluid_along_the_cursor(pull_session, baseline, scenes):
 
     live = s.saved()
     still = baseline("tank_2d", int(live["step"]))
+
     def lifted(x):  # particles carried out of the water, near where the cursor went
         return int((near_path(x, path, radius) & (x[:, 1] > SURFACE_2D + 0.5 * radius)).sum())
 
     assert lifted(still["x"]) <= 3, "without the mouse the water stays in its layer"
     assert lifted(live["x"]) >= 40, (lifted(live["x"]), lifted(still["x"]))
-    # Carried, not blown apart: nothing was flung faster than the scene's own free-fall speed allows.
-    assert np.abs(live["v"]).max() < 3 * np.abs(still["v"]).max() + 5.0
+    # Carried, not blown apart: nothing moves much faster than the scene's own free-fall speed.
+    v_ref = defaults.reference_speed(config.load(scenes["tank_2d"]).values)
+    assert np.linalg.norm(live["v"], axis=1).max() < 1.5 * v_ref
 
 
 def test_record_gives_a_playable_mp4_of_every_frame_shown(pull_session):
@@ -275,8 +277,9 @@ def test_record_gives_a_playable_mp4_of_every_frame_shown(pull_session):
     frames = iio.imread(pull_session["folder"] / "pull.mp4", index=None)  # decodes every frame
     assert len(frames) == len(s.records())
     assert frames.shape[1:] == (320, 480, 3)
-    # The video shows what the window showed: water in the last frame, the panel on the right.
+    # The video shows what the window showed: water, and the panel's title bar on the right.
     assert water_pixels(frames[-1]).sum() > 2000
+    assert np.all(np.abs(frames[-1].astype(int) - [41, 74, 122]) <= 12, axis=-1).sum() > 500
 
 
 def test_replay_reproduces_the_live_session_exactly(pull_session, scenes):
@@ -402,7 +405,7 @@ def test_v_key_records_the_frames_between_its_presses(keys_session):
 
     s, _, folder = keys_session[:3]
     start, stop = frame_of(s.records(), "v")
-    (video,) = folder.glob("tank_2d-*.mp4")
+    (video,) = (folder / "recordings").glob("tank_2d-*.mp4")
     assert len(iio.imread(video, index=None)) == stop - start
 
 

@@ -145,8 +145,8 @@ def test_auto_steps_fill_the_frame_but_never_run_ahead_of_real_time():
     assert steps <= np.ceil(fast.frame_seconds / dt) and fast.sim_rate == pytest.approx(1.0, rel=0.1)
     # Slow machine, quick drawing: about the target frame rate, most of it spent stepping.
     assert run_pacer(pacing.Pacer(), 2e-3, 0.01, dt) == pytest.approx((1 / pacing.TARGET_FPS - 0.01) / 2e-3, abs=2)
-    # Drawing alone takes longer than a frame at MIN_FPS: one step, the window stays responsive.
-    assert run_pacer(pacing.Pacer(), 2e-3, 0.2, dt) == 1
+    # Drawing alone takes longer than a frame: as long stepping as drawing, so the fluid moves.
+    assert run_pacer(pacing.Pacer(), 2e-3, 0.2, dt) == pytest.approx(0.2 / 2e-3, abs=2)
     # Fixed: exactly what was asked, whatever the timings.
     assert run_pacer(pacing.Pacer(7), 1e-6, 0.2, dt) == 7
 

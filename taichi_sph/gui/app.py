@@ -19,9 +19,8 @@ from ..errors import UserError
 from ..io import files
 from ..render.ggui import ParticleView, ensure_runtime_dir
 from ..simulation import Simulation
-from . import live
 from .camera import OrbitCamera
-from .controls import Panel, Requests, handle_keys, next_color
+from .controls import Panel, Requests, handle_keys, live_keys, next_color
 from .overlay import Ring
 from .pacing import Pacer, SessionTiming
 from .pointer import Pointer
@@ -104,7 +103,7 @@ class App:
         self.color_by = cfg["render"]["color_by"]
         self.base_radius, self.particle_scale = self.view.radius, 1.0
         # Read back from the fields: the f32 values round-trip exactly through the sliders.
-        self.values = {key: live.get(self.sim, key) for key in live.keys(self.sim)}
+        self.values = {key: self.sim.get(key) for key in live_keys(self.sim)}
         self.initial = dict(self.values)
         self.paused, self.diverged, self.message = False, False, None
         self.recorded_view = {}

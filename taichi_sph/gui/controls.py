@@ -11,8 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import defaults
-from ..params import BY_KEY, COLOR_FIELDS
-from . import live
+from ..params import BY_KEY, COLOR_FIELDS, PARAMS
 from .pacing import MAX_STEPS
 
 TITLE = "taichi-sph"
@@ -63,6 +62,12 @@ def handle_keys(keys: list[str], shift: bool, pointer, req: Requests):
             req.quit = True
         elif key in ("Up", "Down"):
             pointer.resize(up=key == "Up", strength=shift)
+
+
+def live_keys(sim) -> list[str]:
+    """The parameters this scene can change while it runs (its solver's and walls'), in the order
+    params.py declares them: a new solver brings its own sliders."""
+    return [p.key for p in PARAMS if p.live and p.key in sim.live]
 
 
 def next_color(current: str) -> str:
@@ -155,7 +160,7 @@ class Panel:
     def _parameters(self, g, app, req: Requests):
         """One slider per live parameter (a vector: one per component), acting on the next step."""
         bound = _stability_bound(app)
-        for key in live.keys(app.sim):
+        for key in app.values:
             p, value, initial = BY_KEY[key], app.values[key], app.initial[key]
             if isinstance(value, list):
                 new = list(value)

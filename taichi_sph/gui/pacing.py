@@ -1,15 +1,14 @@
 """How many solver steps each window frame takes.
 
-Auto: as many as fill each frame up to the target frame rate, and when drawing alone takes most of
-that, still as long stepping as drawing as long as the window keeps MIN_FPS (the fluid should move,
-not just the frame counter); never more than real time. On a fast GPU the fluid then moves at its
-natural pace; on a laptop CPU it runs in slow motion, and the status line says how slow. Fixed:
-exactly N per frame, for reproducible sessions and tests.
+Auto: as many as fill each frame up to the target frame rate, and at least as long stepping as
+drawing, so that where drawing alone takes most of a frame (software Vulkan, a big 3D scene) the
+fluid still moves rather than only the frame counter; never more than real time. On a fast GPU the
+fluid then moves at its natural pace; on a laptop CPU it runs in slow motion, and the status line
+says how slow. Fixed: exactly N per frame, for reproducible sessions and tests.
 """
 import math
 
 TARGET_FPS = 30.0
-MIN_FPS = 12.0
 MAX_STEPS = 500
 SMOOTHING = 0.15  # weight of the newest frame in the running averages
 
@@ -32,7 +31,7 @@ class Pacer:
             self.step_seconds = _average(self.step_seconds, step_seconds / steps)
             if self.auto:
                 other = max(self.frame_seconds - self.step_seconds * steps, 0.0)
-                budget = max(1.0 / TARGET_FPS - other, min(other, 1.0 / MIN_FPS - other), 0.0)
+                budget = max(1.0 / TARGET_FPS - other, other)
                 real_time = math.ceil(self.frame_seconds / dt)
                 wanted = min(int(budget / self.step_seconds), real_time)
                 # Grow gently (one slow frame must not stall the window), shrink at once.

@@ -1,7 +1,8 @@
 """Recording the window: each frame as shown (fluid, ring and panel) into a streamed MP4.
 
-`--record FILE.mp4` starts at the first frame; V starts and stops recordings (new files named after
-the scene and the time). The file is closed on every way out, so it always plays.
+`--record FILE.mp4` starts at the first frame; V starts and stops recordings (new files in
+recordings/, named after the scene and the time). The file is closed on every way out, so it always
+plays.
 """
 import os
 import sys
@@ -10,6 +11,8 @@ import time
 import numpy as np
 
 from ..io.video import VideoWriter
+
+FOLDER = "recordings"  # for the V key, in the working folder
 
 
 def window_rgb(window) -> np.ndarray:
@@ -42,7 +45,7 @@ class ScreenRecorder:
         if self.active:
             self.stop()
         else:
-            self.start(f"{scene}-{time.strftime('%Y%m%d-%H%M%S')}.mp4", width, height)
+            self.start(os.path.join(FOLDER, f"{scene}-{time.strftime('%Y%m%d-%H%M%S')}.mp4"), width, height)
 
     def capture(self, window):
         if self.writer is None:

@@ -13,7 +13,6 @@ import math
 
 from ..errors import UserError
 from ..params import BY_KEY
-from . import live
 
 FORMAT = "taichi-sph-input"
 VERSION = 1
@@ -36,7 +35,7 @@ def scene_fingerprint(cfg) -> dict:
 def apply_frame(sim, frame: dict):
     """Parameter changes, then a reset, then the frame's steps under the mouse force (if any)."""
     for key, value in frame.get("set", {}).items():
-        live.set(sim, key, value)
+        sim.set(key, value)
     if frame.get("reset"):
         sim.reset()
     steps, mouse, forcing = frame["steps"], frame.get("mouse"), sim.forcing
