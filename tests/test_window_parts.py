@@ -198,3 +198,41 @@ def test_view_without_a_display_says_so(tank_file, capsys, monkeypatch):
     code = cli.main(["view", str(tank_file)])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and err[0].startswith("error: view: no display")
+
+
+def test_frames_with_parameter_changes_and_resets_replay_exactly(pointer_setup, tmp_path):
+    """A recording of a pull, a slider change and a reset plays back to the same state, twice."""
+    from types import SimpleNamespace
+
+    from taichi_sph.gui.replay import Replay
+
+    sim, _ = pointer_setup
+    cfg = sim.config
+    mouse = {"mode": 1, "origin": [[0.3, 0.1], [0.32, 0.15]], "velocity": [0.4, 1.0], "radius": 0.1,
+             "strength": 40.0, "damping": 10.0}
+    frames = [{"steps": 12, "mouse": mouse}, {"steps": 7, "set": {"simulation.gravity": [2.0, -5.0],
+                                                                   "fluid.viscosity": 0.5}},
+              {"steps": 5, "reset": True, "mouse": {**mouse, "mode": -1}}]
+    recording = tmp_path / "session.jsonl"
+    log = InputLog(str(recording), cfg)
+    for frame in frames:
+        log.write(frame)
+    log.close()
+    replay = Replay(str(recording), cfg)
+    assert replay.total_steps == 5
+    states = []
+    for _ in range(2):
+        for key in ("simulation.gravity", "fluid.viscosity"):
+            sim.set(key, cfg.get(key))
+        sim.reset()
+        assert list(replay.schedule(sim, SimpleNamespace(renderer=None))) == [12, 19, 5]
+        states.append(sim.state())
+        assert sim.get("simulation.gravity") == [2.0, -5.0]
+    for name in ("x", "v", "density", "pressure", "time", "step"):
+        assert np.array_equal(states[0][name], states[1][name]), name
+    # The force acted: the state differs from the same steps without the mouse.
+    sim.reset()
+    sim.advance(5)
+    assert not np.array_equal(sim.state()["x"], states[0]["x"])
+    for key in ("simulation.gravity", "fluid.viscosity"):
+        sim.set(key, cfg.get(key))

@@ -2,9 +2,9 @@
 
 Auto: as many as fill each frame up to the target frame rate, and at least as long stepping as
 drawing, so that where drawing alone takes most of a frame (software Vulkan, a big 3D scene) the
-fluid still moves rather than only the frame counter; never more than real time. On a fast GPU the
-fluid then moves at its natural pace; on a laptop CPU it runs in slow motion, and the status line
-says how slow. Fixed: exactly N per frame, for reproducible sessions and tests.
+fluid still moves rather than only the frame counter; never more than real time. Where the machine
+is fast enough the fluid then moves at its natural pace, elsewhere in slow motion, and the status
+line says how slow. Fixed: exactly N per frame, for reproducible sessions and tests.
 """
 import math
 
