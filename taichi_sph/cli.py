@@ -9,7 +9,7 @@ import os
 import sys
 from pathlib import Path
 
-from .errors import Diverged, UserError
+from .errors import Diverged, Interrupted, UserError
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_CONFIG = "configs/dam_break_2d.toml"
@@ -54,6 +54,14 @@ def build_parser() -> argparse.ArgumentParser:
     _add_arch(p)
     p.add_argument("--quiet", action="store_true", help="no progress output")
 
+    p = sub.add_parser("batch", help="a parameter sweep: many runs, in parallel, resumable")
+    p.add_argument("sweep", help="sweep TOML file (base = scene file, [sweep] key = [values])")
+    p.add_argument("--out", help="output folder (default: output/<sweep name>/)")
+    p.add_argument("--jobs", type=int, default=1, help="runs at a time, each a process (default 1)")
+    p.add_argument("--shard", metavar="I/N", help="run only runs I, I+N, I+2N, ... (0 <= I < N)")
+    _add_arch(p)
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+
     p = sub.add_parser("check", help="validate a config and print it fully resolved as TOML")
     p.add_argument("config", help="scene TOML file")
     _add_set(p)
@@ -71,6 +79,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    # Taichi prints a banner on import to stdout, where `check` and `bench --json` put their output.
+    os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "False")
     try:
         args = build_parser().parse_args(argv)
         return dispatch(args)
@@ -80,6 +90,9 @@ def main(argv: list[str] | None = None) -> int:
     except Diverged as e:
         print(f"error: {e}", file=sys.stderr)
         return e.exit_code
+    except Interrupted as e:
+        print(f"interrupted ({e})", file=sys.stderr)
+        return 128 + e.signum
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
@@ -97,14 +110,7 @@ def _load(args):
     if getattr(args, "steps", None) is not None and args.command == "run":
         _positive(args.steps, "--steps")
         overrides.append(f"simulation.steps={args.steps}")
-    cfg_path = find_config(args.config)
-    raw = config.read_toml(cfg_path)
-    for text in overrides:
-        key, value = config.parse_override(text)
-        config.apply_override(raw, key, value)
-    if args.command == "run" and args.steps is not None:
-        raw.get("simulation", {}).pop("duration", None)  # --steps replaces the duration
-    return config.resolve(raw, source=cfg_path)
+    return config.load(find_config(args.config), overrides)
 
 
 def _arch(args, cfg) -> str:
@@ -126,11 +132,16 @@ def dispatch(args) -> int:
         return bench(cfg, arch=_arch(args, cfg), steps=args.steps, warmup=max(args.warmup, 1),
                      as_json=args.json, profile=args.profile)
     if args.command == "run":
+        cfg = _load(args)  # before importing the runner (and Taichi): bad input fails fast
         from .runner import run
 
-        cfg = _load(args)
         out = args.out or os.path.join("output", cfg.name)
         return run(cfg, out, arch=_arch(args, cfg), quiet=args.quiet)
+    if args.command == "batch":
+        from .batch import batch
+
+        return batch(args.sweep, args.out, jobs=args.jobs, shard=args.shard, arch=args.arch,
+                     quiet=args.quiet)
     raise UserError(f"unknown command {args.command!r}")
 
 

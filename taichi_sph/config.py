@@ -77,13 +77,15 @@ def parse_override(text: str, source: str = "--set") -> tuple[str, object]:
     if "=" not in text:
         raise UserError(f"expected KEY=VALUE, got {text!r}", source=source)
     key, raw = (s.strip() for s in text.split("=", 1))
+    word = bool(raw) and all(ch.isalnum() or ch in "_-" for ch in raw)
+    if word and raw.lstrip("+-") in ("nan", "inf"):  # TOML floats, but no key takes them: a word
+        return key, raw
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
-        if raw and all(ch.isalnum() or ch in "_-" for ch in raw):
-            value = raw
-        else:
+        if not word:
             raise UserError(f"cannot parse {raw!r} as a TOML value", source=source, key=key) from None
+        value = raw
     return key, value
 
 
@@ -107,6 +109,10 @@ def apply_override(raw: dict, key: str, value, source: str = "--set") -> None:
     if not isinstance(raw[parts[0]], dict):
         raise UserError("expected a table", source=source, key=parts[0])
     raw[parts[0]][parts[1]] = value
+    # The run's length is one or the other: setting one replaces the file's choice of the other.
+    other = {"simulation.steps": "duration", "simulation.duration": "steps"}.get(key)
+    if other:
+        raw["simulation"].pop(other, None)
 
 
 def _check_known(key: str, source: str, shown: str | None = None) -> None:
@@ -215,6 +221,7 @@ def resolve(raw: dict, source: str = "<config>") -> Config:
             values[array].append(resolved)
 
     _check_scene(values, source)
+    _check_render(values, source)
     _derive(values, missing, given, source)
     _check_stability(values, source)
     return Config(values=values, source=source, derived=missing)
@@ -242,10 +249,21 @@ def _check_scene(values: dict, source: str) -> None:
             if any(c < lo or c > hi for c, lo, hi in zip(corner, lower, upper)):
                 raise UserError(f"{corner} is outside the domain {lower} .. {upper}: the block must lie "
                                 f"inside the container walls", source=source, key=f"block.{i}.{name}")
-        total += math.prod(lattice_counts(b["lower"], b["upper"], spacing))
-    if total == 0:
-        raise UserError(f"the blocks hold no particles at fluid.spacing = {spacing}: expected blocks at "
-                        f"least one spacing wide", source=source, key="fluid.spacing")
+        for j in range(i):
+            other = blocks[j]
+            if all(a_lo < b_hi and b_lo < a_hi for a_lo, a_hi, b_lo, b_hi
+                   in zip(b["lower"], b["upper"], other["lower"], other["upper"])):
+                raise UserError(f"overlaps block {j} ({other['lower']} .. {other['upper']}): expected "
+                                f"blocks that do not overlap (their particles would sit on each other)",
+                                source=source, key=f"block.{i}")
+        count = math.prod(lattice_counts(b["lower"], b["upper"], spacing))
+        if count == 0:
+            raise UserError(f"holds no particles at fluid.spacing = {spacing}: expected a block at least "
+                            f"one spacing wide on every axis", source=source, key=f"block.{i}")
+        total += count
+    if total >= 2**31:
+        raise UserError(f"{total:,} particles: expected fewer than 2^31 (Taichi indexes fields with 32-bit "
+                        f"integers); use a larger spacing", source=source, key="fluid.spacing")
     h = values["fluid"].get("smoothing_radius", defaults.derive_smoothing_radius(spacing))
     cells = math.prod(max(1, math.ceil((hi - lo) / h)) for lo, hi in zip(lower, upper))
     need = total * BYTES_PER_PARTICLE + cells * BYTES_PER_CELL
@@ -254,6 +272,15 @@ def _check_scene(values: dict, source: str) -> None:
         raise UserError(f"{total:,} particles and {cells:,} grid cells need about {need / 2**30:.1f} GiB, "
                         f"more than this machine's {avail / 2**30:.1f} GiB: expected a larger spacing or "
                         f"a smaller domain", source=source, key="fluid.spacing")
+
+
+def _check_render(values: dict, source: str) -> None:
+    render = values["render"]
+    if values["output"]["video"]:
+        for name in ("width", "height"):
+            if render[name] % 2:
+                raise UserError(f"expected an even number of pixels (H.264 with yuv420p needs even frame "
+                                f"sizes), got {render[name]}", source=source, key=f"render.{name}")
 
 
 def _memory_bytes() -> int:
@@ -272,14 +299,26 @@ def _derive(values: dict, missing: set, given: set, source: str) -> None:
                         f"{fluid['smoothing_radius']}", source=source, key="fluid.smoothing_radius")
     defaults.DERIVE[sim["solver"]](values, missing)
     if "simulation.steps" in missing:
-        sim["steps"] = max(1, math.ceil(sim["duration"] / sim["dt"] - 1e-9))
+        sim["steps"] = _steps_for(sim["duration"], sim["dt"])
     elif "simulation.duration" in given:
-        raise UserError("expected simulation.duration or simulation.steps, not both", source=source,
-                        key="simulation.steps")
+        # Both: fine when they agree (a resolved config.toml has both), else ambiguous.
+        if sim["steps"] != _steps_for(sim["duration"], sim["dt"]) and \
+                sim["duration"] != _duration_for(sim["steps"], sim["dt"]):
+            raise UserError(f"expected simulation.duration or simulation.steps, not both (unless they agree: "
+                            f"{sim['duration']} s is {_steps_for(sim['duration'], sim['dt'])} steps of "
+                            f"{sim['dt']} s)", source=source, key="simulation.steps")
     else:
-        sim["duration"] = defaults.round_sig(sim["steps"] * sim["dt"], 6)
+        sim["duration"] = _duration_for(sim["steps"], sim["dt"])
         missing.add("simulation.duration")
         missing.discard("simulation.steps")
+
+
+def _steps_for(duration: float, dt: float) -> int:
+    return max(1, math.ceil(duration / dt - 1e-9))
+
+
+def _duration_for(steps: int, dt: float) -> float:
+    return defaults.round_sig(steps * dt, 6)
 
 
 def _check_stability(values: dict, source: str) -> None:
@@ -295,10 +334,17 @@ def _check_stability(values: dict, source: str) -> None:
 def load(path: str | os.PathLike, overrides: list[str] = ()) -> Config:
     """A config file plus `--set` overrides, resolved."""
     raw = read_toml(path)
+    keys = set()
     for text in overrides:
         key, value = parse_override(text)
         apply_override(raw, key, value)
-    return resolve(raw, source=str(path))
+        keys.add(key)
+    try:
+        return resolve(raw, source=str(path))
+    except UserError as e:
+        if e.key in keys:  # the value at fault came from the command line
+            raise UserError(e.detail, source="--set", key=e.key) from None
+        raise
 
 
 # --- writing --------------------------------------------------------------------------------------

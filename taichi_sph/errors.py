@@ -1,4 +1,5 @@
 """The errors the command line turns into one `error:` line and an exit code (CONTRACT.md)."""
+import signal
 
 
 class UserError(Exception):
@@ -20,3 +21,12 @@ class Diverged(Exception):
     def __init__(self, step: int, time: float, what: str):
         self.step, self.time, self.what = step, time, what
         super().__init__(f"the simulation diverged at step {step} (t = {time:.6g} s): {what}")
+
+
+class Interrupted(Exception):
+    """SIGINT (Ctrl-C) or SIGTERM stopped a run or a sweep, outputs closed. Exit 128 + the signal."""
+
+    def __init__(self, signum: int):
+        self.signum = signum
+        self.exit_code = 128 + signum
+        super().__init__(signal.Signals(signum).name)

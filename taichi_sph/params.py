@@ -92,6 +92,8 @@ def _ones(dim: int) -> list:
 ARCHS = ("cpu", "gpu", "cuda", "vulkan", "metal")
 SOLVER_NAMES = ("muller03",)
 COLOR_FIELDS = ("speed", "density", "pressure", "none")
+RENDERERS = ("auto", "ggui", "software")
+FAULTS = ("none", "nan", "outside")
 
 P = Param
 PARAMS: list[Param] = [
@@ -141,13 +143,36 @@ PARAMS: list[Param] = [
     P("render.fps", "float", 30.0, "output frames per simulated second", "1/s", lo=0.0,
       lo_open=True, hi=1000.0),
     P("render.color_by", "choice", "speed", "what the particle colour shows", choices=COLOR_FIELDS),
+    P("render.color_max", "float", 0.0,
+      "the top of the colour scale, in the unit of `color_by` (density: |ρ − ρ0|); 0: automatic, "
+      "following the data", lo=0.0),
+    P("render.renderer", "choice", "auto",
+      "`ggui` (Vulkan), `software` (Taichi kernels, no Vulkan needed), or `auto`: GGUI where Vulkan "
+      "works, else software", choices=RENDERERS),
+    P("render.particle_size", "float", 0.7,
+      "drawn particle radius, in units of fluid.spacing (over ½, neighbours overlap: the fluid reads "
+      "as one body, not a lattice of dots)", lo=0.05, hi=5.0),
+    P("render.camera_azimuth", "float", -35.0, "3D: camera direction around the vertical axis",
+      "°", lo=-360.0, hi=360.0),
+    P("render.camera_elevation", "float", 22.0, "3D: camera height angle above the horizontal",
+      "°", lo=-89.0, hi=89.0),
+    P("render.camera_distance", "float", 1.0,
+      "3D: camera distance, as a multiple of the one that frames the container", lo=0.1, hi=20.0),
     # --- output -----------------------------------------------------------------------------
     P("output.video", "bool", True, "write video.mp4"),
     P("output.frames", "bool", False, "write frames/frame_NNNNN.png"),
     P("output.states", "bool", False, "write states/frame_NNNNN.npz"),
+    P("output.vtk", "bool", False, "write vtk/frame_NNNNN.vtp (VTK XML point clouds, for ParaView)"),
+    P("output.ply", "bool", False, "write ply/frame_NNNNN.ply (binary PLY point clouds, for Blender)"),
+    # --- debug ------------------------------------------------------------------------------
+    P("debug.fault", "choice", "none",
+      "testing hook: break the state on purpose (`nan`: a non-finite velocity; `outside`: a "
+      "particle beyond the walls) to exercise the divergence path", choices=FAULTS),
+    P("debug.fault_step", "int", 0, "the step from which `debug.fault` strikes (at the next "
+      "output frame)", lo=0),
 ]
 
-SECTIONS = ("simulation", "fluid", "domain", "boundary", "render", "output")
+SECTIONS = ("simulation", "fluid", "domain", "boundary", "render", "output", "debug")
 TABLE_ARRAYS = ("block",)  # [[block]] etc.: arrays of tables
 
 BY_KEY: dict[str, Param] = {p.key: p for p in PARAMS}

@@ -1,0 +1,110 @@
+"""Bad input through the real command line: exit 2 and one `error:` line naming the file, the key and
+what was expected; never a traceback (CONTRACT.md)."""
+import pytest
+
+from cli_helpers import error_line, taichi_sph, tiny_2d
+
+GOOD = tiny_2d()
+
+
+def with_line(text: str, section: str, line: str) -> str:
+    """The tiny scene with one more line in a section (TOML allows a table once, so insert there)."""
+    return text.replace(f"[{section}]\n", f"[{section}]\n{line}\n", 1)
+
+
+CONFIG_CASES = {
+    # name: (config text, --set overrides, fragments the error line must contain)
+    "toml syntax": (GOOD.replace("dim = 2", "dim = = 2"), [], ["invalid TOML", "line 2"]),
+    "unknown key": (with_line(GOOD, "fluid", "viscosty = 1.0"), [],
+                    ["fluid.viscosty", "unknown key", "did you mean 'fluid.viscosity'"]),
+    "unknown section": (GOOD + "[fluids]\nspacing = 0.1\n", [], ["fluids", "did you mean 'fluid'"]),
+    "wrong type": (GOOD.replace("dim = 2", 'dim = "two"'), [], ["simulation.dim", "one of 2, 3", '"two"']),
+    "wrong type, number": (GOOD.replace("spacing = 0.02", 'spacing = "fine"'), [],
+                           ["fluid.spacing", "expected a number > 0"]),
+    "out of range": (with_line(GOOD, "simulation", "steps = 0"), [], ["simulation.steps", "≥ 1"]),
+    "out of range, --set": (GOOD, ["boundary.restitution=1.5"], ["boundary.restitution", "≤ 1", "1.5"]),
+    "vector length for dim": (with_line(GOOD, "simulation", "gravity = [0.0, -9.81, 0.0]"), [],
+                              ["simulation.gravity", "a list of 2 numbers", "simulation.dim = 2"]),
+    "block outside the domain": (GOOD, ["block.0.upper=[0.4, 0.7]"],
+                                 ["block.0.upper", "outside the domain", "inside the container walls"]),
+    "block through a wall": (GOOD, ["block.0.lower=[-0.1, 0.0]"], ["block.0.lower", "outside the domain"]),
+    "overlapping blocks": (GOOD + "[[block]]\nlower = [0.3, 0.1]\nupper = [0.6, 0.3]\n", [],
+                           ["block.1", "overlaps block 0"]),
+    "no blocks": (GOOD.split("[[block]]")[0], [], ["block", "no fluid"]),
+    "no particles": (GOOD, ["block.0.upper=[0.4, 0.005]"], ["block.0", "holds no particles"]),
+    "block without a corner": (GOOD.replace("lower = [0.0, 0.0]\nupper = [0.4", "upper = [0.4"), [],
+                               ["block.0.lower", "missing"]),
+    "more particles than memory": (GOOD, ["fluid.spacing=1e-5"], ["fluid.spacing", "GiB", "larger spacing"]),
+    "dt above the stability bound": (GOOD, ["simulation.dt=0.01"],
+                                     ["simulation.dt", "stability bound", "CFL", "smaller time step"]),
+    "duration and steps": (with_line(GOOD, "simulation", "steps = 10"), [],
+                           ["simulation.steps", "duration or simulation.steps", "unless they agree"]),
+    "odd frame size for video": (GOOD, ["render.width=161"], ["render.width", "even", "161"]),
+    "--set without =": (GOOD, ["fluid.viscosity"], ["--set", "KEY=VALUE"]),
+    "--set unknown key": (GOOD, ["fluid.stifness=3"], ["--set", "fluid.stifness", "did you mean 'fluid.stiffness'"]),
+    "--set bad value": (GOOD, ["fluid.viscosity=[1,"], ["--set", "fluid.viscosity", "TOML value"]),
+}
+
+
+# `run` loads configs through the same path as `check`: a sample of the cases goes through it too.
+RUN_CASES = ["unknown key", "dt above the stability bound", "no particles", "more particles than memory",
+             "odd frame size for video"]
+
+
+@pytest.mark.parametrize("command,case", [("check", c) for c in CONFIG_CASES] + [("run", c) for c in RUN_CASES])
+def test_bad_config_is_one_error_line(tmp_path, case, command):
+    text, overrides, fragments = CONFIG_CASES[case]
+    path = tmp_path / "scene.toml"
+    path.write_text(text)
+    args = [command, path] + [a for o in overrides for a in ("--set", o)]
+    if command == "run":
+        args += ["--out", tmp_path / "out", "--quiet"]
+    line = error_line(taichi_sph(*args))
+    assert str(path) in line or "--set" in line
+    for fragment in fragments:
+        assert fragment in line, line
+    if command == "run":
+        assert not (tmp_path / "out" / "summary.json").exists(), "a bad config must not start a run"
+
+
+def test_the_good_config_passes(tmp_path):
+    # The cases above are bad only where they differ from this one.
+    path = tmp_path / "scene.toml"
+    path.write_text(GOOD)
+    result = taichi_sph("check", path)
+    assert result.returncode == 0, result.stderr
+    assert "dt = " in result.stdout and "# derived" in result.stdout
+
+
+@pytest.mark.parametrize("case", ["missing", "directory", "not utf-8"])
+def test_unreadable_config_file(tmp_path, case):
+    path = tmp_path / "scene.toml"
+    if case == "directory":
+        path.mkdir()
+    elif case == "not utf-8":
+        path.write_bytes(b"[simulation]\ndim = 2 # \xff\xfe\n")
+    line = error_line(taichi_sph("check", path))
+    assert str(path) in line
+    assert {"missing": "no such file", "directory": "is a directory", "not utf-8": "not UTF-8"}[case] in line
+
+
+def test_output_folder_that_cannot_be_written(tmp_path):
+    # A regular file where a folder would have to be: fails for root too (unlike a chmod).
+    (tmp_path / "blocker").write_text("")
+    scene = tmp_path / "scene.toml"
+    scene.write_text(GOOD)
+    out = tmp_path / "blocker" / "out"
+    line = error_line(taichi_sph("run", scene, "--out", out, "--quiet"))
+    assert str(out) in line and "--out" in line and "cannot write there" in line
+
+
+@pytest.mark.parametrize("args,fragments", [
+    (["run"], ["the following arguments are required: config"]),
+    (["run", "x.toml", "--steps", "0"], ["--steps", "positive"]),
+    (["run", "x.toml", "--arch", "tpu"], ["--arch", "invalid choice"]),
+    (["frobnicate"], ["invalid choice"]),
+])
+def test_bad_command_line(args, fragments):
+    line = error_line(taichi_sph(*args))
+    for fragment in fragments:
+        assert fragment in line
