@@ -2,17 +2,26 @@
 
 2D: `canvas.circles`, the domain fitted into the frame with its aspect kept. 3D: `scene.particles`
 with a camera orbiting the container, a point light, and the container drawn as lines.
-Colour: speed, density or pressure through a colour map, with a range that follows the data.
+Colour: speed, density or pressure through a colour map. The top of its scale follows the data (the
+99th percentile of the particles' values, from a histogram on the device, so that a few splashing
+particles do not darken the rest; never below a floor set by the scene's own scales), or is fixed
+by `render.color_max`. The software renderer (software.py) draws from this same view.
 """
 import math
 import os
 import tempfile
 
+import numpy as np
 import taichi as ti
 
+from .. import defaults
 from . import colormap
 
 BACKGROUND = (0.06, 0.07, 0.10)
+# The top of the automatic colour scale is this percentile of the particles' values, so that a few
+# splashing or wall-pressed particles do not turn the rest of the fluid one dark colour.
+COLOR_PERCENTILE = 0.99
+HISTOGRAM_BINS = 256
 BOX_COLOR = (0.55, 0.60, 0.70)
 FIELDS = ("speed", "density", "pressure", "none")
 
@@ -27,13 +36,17 @@ def ensure_runtime_dir():
 
 
 class AutoRange:
-    """A colour range that grows at once with the data and shrinks slowly, so frames do not flicker."""
+    """A colour range that grows at once with the data and shrinks slowly, so frames do not flicker.
+    A fixed `hi` (render.color_max > 0) keeps the scale the same in every frame and every run."""
 
-    def __init__(self, decay: float = 0.97):
+    def __init__(self, decay: float = 0.97, fixed: float = 0.0):
         self.decay = decay
-        self.hi = 0.0
+        self.fixed = fixed
+        self.hi = fixed
 
     def update(self, value: float) -> float:
+        if self.fixed > 0:
+            return self.fixed
         self.hi = max(value, self.decay * self.hi, 1e-12)
         return self.hi
 
@@ -46,7 +59,7 @@ class ParticleView:
         self.dim = sim.dim
         self.width, self.height = width, height
         self.color_by = color_by
-        dom = sim.config["domain"]
+        dom, render = sim.config["domain"], sim.config["render"]
         self.lower = [float(a) for a in dom["lower"]]
         self.upper = [float(a) for a in dom["upper"]]
         self.rest_density = float(sim.config["fluid"]["rest_density"])
@@ -54,22 +67,34 @@ class ParticleView:
         cap = self.particles.capacity
         self.color = ti.Vector.field(3, ti.f32, cap)
         self.value_max = ti.field(ti.f32, ())
-        self.range = AutoRange()
+        self.range = AutoRange(fixed=float(render["color_max"]))
+        self.histogram = ti.field(ti.i32, HISTOGRAM_BINS)
+        # The smallest automatic scale, from the scene's own scales (v_ref = √(2 g H), defaults.py):
+        # a tank at rest shows its round-off as noise otherwise.
+        v_ref = defaults.reference_speed(sim.config)
+        self.floor = {"speed": 0.1 * v_ref, "density": 1e-3 * self.rest_density,
+                      "pressure": 0.05 * 0.5 * self.rest_density * v_ref**2}
+        radius = float(render["particle_size"]) * spacing  # metres
+        box_lower, box_upper = self.lower, self.upper
         if self.dim == 2:
             # Pixels per metre, with a small margin around the box.
             extent = [hi - lo for lo, hi in zip(self.lower, self.upper)]
             self.scale = 0.96 * min(width / extent[0], height / extent[1])
             self.offset = [0.5 * (width - self.scale * extent[0]), 0.5 * (height - self.scale * extent[1])]
             self.pos = ti.Vector.field(2, ti.f32, cap)
-            # Circles slightly larger than half the spacing, so that resting fluid reads as a surface.
-            self.radius = 0.6 * spacing * self.scale / height
+            self.radius = radius * self.scale / height  # canvas.circles: a fraction of the height
+            # The walls are drawn one particle radius out, where the discs of the fluid touching them end.
+            box_lower = [a - radius for a in self.lower]
+            box_upper = [a + radius for a in self.upper]
         else:
-            self.radius = 0.5 * spacing
+            self.radius = radius
             self.camera = ti.ui.Camera()
-            self.orbit(azimuth=-35.0, elevation=22.0)
+            self.orbit(render["camera_azimuth"], render["camera_elevation"], render["camera_distance"])
         self.box = ti.Vector.field(self.dim, ti.f32, 24 if self.dim == 3 else 8)
-        self.box.from_numpy(_box_edges(self.lower, self.upper, self.dim))
+        self.box.from_numpy(_box_edges(box_lower, box_upper, self.dim))
         self.box_px = ti.Vector.field(2, ti.f32, 8)
+        if self.dim == 2:
+            self._box_to_canvas()
 
     # --- 3D camera -----------------------------------------------------------------------------
     def orbit(self, azimuth: float, elevation: float, distance_scale: float = 1.0):
@@ -104,6 +129,24 @@ class ParticleView:
             ti.atomic_max(self.value_max[None], self._value(i, field))
 
     @ti.kernel
+    def _histogram(self, field: ti.template(), top: ti.f32):
+        for b in self.histogram:
+            self.histogram[b] = 0
+        for i in range(self.particles.n[None]):
+            b = ti.min(ti.cast(self._value(i, field) / top * HISTOGRAM_BINS, ti.i32), HISTOGRAM_BINS - 1)
+            ti.atomic_add(self.histogram[b], 1)
+
+    def scale_top(self, field: str) -> float:
+        """COLOR_PERCENTILE of the field's values (to a bin of the histogram), at least its floor."""
+        self._max_value(field)
+        top = float(self.value_max[None])
+        if top > 0:
+            self._histogram(field, top)
+            cumulative = np.cumsum(self.histogram.to_numpy())
+            top *= (np.searchsorted(cumulative, COLOR_PERCENTILE * cumulative[-1]) + 1) / HISTOGRAM_BINS
+        return max(top, self.floor[field])
+
+    @ti.kernel
     def _fill(self, field: ti.template(), hi: ti.f32):
         for i in range(self.particles.n[None]):
             c = ti.Vector(colormap.WATER[1])
@@ -126,8 +169,7 @@ class ParticleView:
         field = color_by or self.color_by
         hi = 1.0
         if field != "none":
-            self._max_value(field)
-            hi = self.range.update(float(self.value_max[None]))
+            hi = self.range.update(self.scale_top(field))
         self._fill(field, hi)
 
     # --- drawing -------------------------------------------------------------------------------
@@ -138,7 +180,6 @@ class ParticleView:
         canvas.set_background_color(BACKGROUND)
         n = self.particles.count
         if self.dim == 2:
-            self._box_to_canvas()
             canvas.lines(self.box_px, width=1.5 / self.height, color=BOX_COLOR)
             canvas.circles(self.pos, radius=self.radius, per_vertex_color=self.color)
         else:
@@ -148,8 +189,11 @@ class ParticleView:
             eye = self.camera.curr_position
             scene.point_light(pos=(eye[0], eye[1] + 2.0, eye[2]), color=(0.9, 0.9, 0.9))
             scene.lines(self.box, width=1.5, color=BOX_COLOR)
-            scene.particles(self.particles.x, radius=self.radius, per_vertex_color=self.color,
-                            index_count=n)
+            # GGUI sizes its particle sprites by the frame's width, not its height (measured: the drawn
+            # radius doubles from 400×400 to 800×400 with the same camera): undo that, so the radius is
+            # the same in every frame shape, and the same as the software renderer's.
+            scene.particles(self.particles.x, radius=self.radius * self.height / self.width,
+                            per_vertex_color=self.color, index_count=n)
             canvas.scene(scene)
 
     def _box_to_canvas(self):
@@ -160,8 +204,6 @@ class ParticleView:
 
 def _box_edges(lower, upper, dim):
     """Line segments (pairs of points) along the container's edges."""
-    import numpy as np
-
     corners = [[upper[a] if m >> a & 1 else lower[a] for a in range(dim)] for m in range(1 << dim)]
     edges = []
     for m in range(1 << dim):

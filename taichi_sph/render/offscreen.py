@@ -1,7 +1,16 @@
-"""Frames of a simulation as RGB arrays, from an invisible GGUI window (needs Vulkan)."""
+"""Frames of a simulation as RGB arrays: GGUI in an invisible window (Vulkan), or, where no Vulkan can
+be had, the software renderer (software.py). `render.renderer = "auto"` tries GGUI and falls back."""
+import os
+import sys
+import tempfile
+
 import numpy as np
 
+from ..errors import UserError
 from .ggui import ParticleView, ensure_runtime_dir
+
+
+IMGUI_INI = "imgui.ini"
 
 
 class OffscreenRenderer:
@@ -11,7 +20,18 @@ class OffscreenRenderer:
         import taichi as ti
 
         ensure_runtime_dir()
-        self.window = ti.ui.Window("taichi-sph", (width, height), show_window=False, vsync=False)
+        self._ini_was_there = os.path.exists(IMGUI_INI)
+        # Taichi's C++ layer prints its own lines when Vulkan is missing: keep them for our message.
+        failure = None
+        with _CapturedStderr() as captured:
+            try:
+                self.window = ti.ui.Window("taichi-sph", (width, height), show_window=False, vsync=False)
+            except Exception as e:  # Taichi raises RuntimeError("Vulkan must be available for GGUI")
+                failure = e
+        if failure is not None:
+            said = " ".join(line.strip() for line in captured.text.splitlines() if line.strip())
+            raise VulkanUnavailable(f"{failure}" + (f"; {said}" if said else ""))
+        captured.replay()
         self.view = ParticleView(sim, width, height, color_by)
 
     def render(self) -> np.ndarray:
@@ -20,3 +40,53 @@ class OffscreenRenderer:
         rgba = self.window.get_image_buffer_as_numpy()  # (width, height, 4) floats, y up
         rgb = np.clip(rgba[:, :, :3] * 255.0 + 0.5, 0, 255).astype(np.uint8)
         return np.ascontiguousarray(np.flipud(rgb.transpose(1, 0, 2)))
+
+    def close(self):
+        """Destroy the window; ImGui then saves its layout to ./imgui.ini, which is no output of ours."""
+        self.window.destroy()
+        if not self._ini_was_there and os.path.exists(IMGUI_INI):
+            os.remove(IMGUI_INI)
+
+
+class VulkanUnavailable(RuntimeError):
+    pass
+
+
+def make_renderer(sim, render: dict, source: str = "<config>"):
+    """The renderer `render.renderer` asks for; `auto` says once on stderr when it falls back."""
+    from .software import SoftwareRenderer
+
+    args = (sim, render["width"], render["height"], render["color_by"])
+    choice = render["renderer"]
+    if choice == "software":
+        return SoftwareRenderer(*args)
+    try:
+        return OffscreenRenderer(*args)
+    except VulkanUnavailable as e:
+        if choice == "ggui":
+            raise UserError(f'"ggui" needs Vulkan, which is not available here ({e}): expected "auto" or '
+                            f'"software"', source=source, key="render.renderer") from None
+        print(f"note: GGUI cannot render here ({e}); using the software renderer", file=sys.stderr)
+        return SoftwareRenderer(*args)
+
+
+class _CapturedStderr:
+    """Redirect file descriptor 2 (where C++ writes too) into a temporary file for a while."""
+
+    def __enter__(self):
+        sys.stderr.flush()
+        self._saved = os.dup(2)
+        self._file = tempfile.TemporaryFile()
+        os.dup2(self._file.fileno(), 2)
+        return self
+
+    def __exit__(self, *exc):
+        sys.stderr.flush()
+        os.dup2(self._saved, 2)
+        os.close(self._saved)
+        self._file.seek(0)
+        self.text = self._file.read().decode(errors="replace")
+        self._file.close()
+
+    def replay(self):
+        sys.stderr.write(self.text)

@@ -1,0 +1,111 @@
+"""Both offscreen renderers draw the fluid where it is, and agree with each other; `auto` falls back to
+the software renderer where Vulkan is missing and says so once."""
+import json
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+from taichi_sph.config import resolve
+from taichi_sph.render.offscreen import OffscreenRenderer, VulkanUnavailable
+from taichi_sph.render.software import SoftwareRenderer
+from taichi_sph.simulation import Simulation
+
+from cli_helpers import fluid_mask, taichi_sph, tiny_2d
+from conftest import skip_or_fail
+
+NO_VULKAN = {"VK_ICD_FILENAMES": "/nonexistent/icd.json", "VK_DRIVER_FILES": "/nonexistent/icd.json"}
+
+
+def scene(dim, color_by="speed"):
+    lower, upper = [0.0] * dim, [1.0, 0.5, 0.6][:dim]
+    block = {"lower": [0.0] * dim, "upper": [0.4, 0.25, 0.3][:dim]}
+    raw = {"simulation": {"dim": dim}, "fluid": {"spacing": 0.02 if dim == 2 else 0.04},
+           "domain": {"lower": lower, "upper": upper}, "block": [block],
+           "render": {"width": 200, "height": 100, "color_by": color_by}}
+    return Simulation(resolve(raw, source="<test>"))
+
+
+@pytest.fixture(scope="module", params=[2, 3])
+def images(request):
+    """The same state drawn by GGUI and by the software renderer."""
+    sim = scene(request.param)
+    sim.advance(400)  # the column has hit the floor and started to spread: speeds vary
+    try:
+        ggui = OffscreenRenderer(sim, 200, 100, "speed")
+    except VulkanUnavailable as e:
+        skip_or_fail(f"GGUI needs Vulkan: {e}")
+    return request.param, sim, ggui.render(), SoftwareRenderer(sim, 200, 100, "speed").render()
+
+
+def test_renderers_draw_frames_of_the_requested_size(images):
+    _, _, ggui, software = images
+    for image in (ggui, software):
+        assert image.shape == (100, 200, 3) and image.dtype == np.uint8
+
+
+def test_software_and_ggui_draw_the_fluid_in_the_same_place(images):
+    dim, _, ggui, software = images
+    a, b = fluid_mask(ggui), fluid_mask(software)
+    assert 0.03 < a.mean() < 0.5 and 0.03 < b.mean() < 0.5  # some fluid, mostly background
+    iou = (a & b).sum() / (a | b).sum()
+    assert iou > (0.9 if dim == 2 else 0.8), iou
+
+
+def test_the_fluid_is_drawn_where_the_particles_are(images):
+    # The block sits in the lower left of the container: in both renderers, the fluid's pixels are
+    # there, in the image's lower left (rows count down), and the colours are the water colour map's.
+    dim, _, ggui, software = images
+    for image in (ggui, software):
+        mask = fluid_mask(image)
+        rows, cols = np.nonzero(mask)
+        assert rows.mean() > 0.5 * image.shape[0] and cols.mean() < 0.5 * image.shape[1]
+        fluid = image[mask].astype(int)
+        assert np.mean(fluid[:, 2] > fluid[:, 0]) > 0.95  # blue dominates: water, not grey or red
+
+
+def test_colour_follows_the_chosen_field(images):
+    # Coloured by speed, moving fluid is not one flat colour; with "none", it is.
+    dim, sim, _, _ = images
+    flat = SoftwareRenderer(sim, 200, 100, "none").render()
+    speed = SoftwareRenderer(sim, 200, 100, "speed").render()
+    if dim == 2:  # 3D shading varies the colour anyway
+        assert len(np.unique(flat[fluid_mask(flat)], axis=0)) == 1
+    assert len(np.unique(speed[fluid_mask(speed)], axis=0)) > 10
+
+
+def run_frame(tmp_path, renderer, env=None):
+    scene_path = tmp_path / "scene.toml"
+    scene_path.write_text(tiny_2d(output__frames=True, output__video=False, simulation__duration=0.05,
+                                  render__renderer=renderer))
+    out = tmp_path / f"out-{renderer}"
+    result = taichi_sph("run", scene_path, "--out", out, "--quiet", env=env, cwd=tmp_path)
+    return result, out
+
+
+def test_auto_falls_back_to_software_without_vulkan(tmp_path):
+    result, out = run_frame(tmp_path, "auto", env=NO_VULKAN)
+    assert result.returncode == 0, result.stderr
+    notes = [line for line in result.stderr.splitlines() if "software renderer" in line]
+    assert len(notes) == 1 and notes[0].startswith("note: GGUI cannot render here")
+    assert json.loads((out / "summary.json").read_text())["renderer"] == "software"
+    image = iio.imread(out / "frames" / "frame_00000.png")
+    assert fluid_mask(image).mean() > 0.05
+
+
+def test_auto_uses_ggui_where_vulkan_works(tmp_path):
+    result, out = run_frame(tmp_path, "auto")
+    assert result.returncode == 0, result.stderr
+    renderer = json.loads((out / "summary.json").read_text())["renderer"]
+    if renderer != "ggui":
+        skip_or_fail(f"no Vulkan here: {result.stderr.strip()}")
+    assert "software renderer" not in result.stderr
+    assert not (tmp_path / "imgui.ini").exists(), "GGUI's window layout file is no output of ours"
+
+
+def test_ggui_forced_without_vulkan_is_a_clear_error(tmp_path):
+    result, _ = run_frame(tmp_path, "ggui", env=NO_VULKAN)
+    assert result.returncode == 2
+    errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and "render.renderer" in errors[0] and "Vulkan" in errors[0]
+    assert "Traceback" not in result.stderr
