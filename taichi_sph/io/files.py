@@ -33,6 +33,14 @@ def write_text(path: str, text: str):
     _atomic(path, write)
 
 
+def write_bytes(path: str, data: bytes):
+    def write(tmp):
+        with open(tmp, "wb") as f:
+            f.write(data)
+
+    _atomic(path, write)
+
+
 def write_npz(path: str, arrays: dict):
     def write(tmp):
         with open(tmp, "wb") as f:  # a file object: np.savez would append ".npz" to a name

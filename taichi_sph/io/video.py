@@ -4,24 +4,34 @@ import numpy as np
 
 class VideoWriter:
     """Frames go straight to the encoder; nothing is held in memory. Always `close()` it (or use
-    `with`): ffmpeg writes the index of the MP4 only when its input ends."""
+    `with`): ffmpeg writes the index of the MP4 only when its input ends. ffmpeg starts with the first
+    frame, so a run stopped before its first frame leaves no (unplayable, empty) file at all.
+    ffmpeg runs in a process group of its own (imageio-ffmpeg does that), so a Ctrl-C at the terminal
+    reaches only us, and we close the file."""
 
     def __init__(self, path: str, width: int, height: int, fps: float):
+        if width % 2 or height % 2:
+            raise ValueError("yuv420p needs even frame sizes")  # config.py says so to the user first
+        self.path, self.size, self.fps = path, (width, height), fps
+        self.frames = 0
+        self._writer = None
+
+    def _start(self):
         import imageio_ffmpeg
 
-        if width % 2 or height % 2:
-            raise ValueError("yuv420p needs even frame sizes")
-        self.path = path
-        self.frames = 0
         self._writer = imageio_ffmpeg.write_frames(
-            path, (width, height), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
+            self.path, self.size, fps=self.fps, codec="libx264", pix_fmt_out="yuv420p",
             macro_block_size=2, quality=7, ffmpeg_log_level="error",
             output_params=["-movflags", "+faststart"],
         )
         self._writer.send(None)  # start ffmpeg
 
     def write(self, frame: np.ndarray):
-        self._writer.send(np.ascontiguousarray(frame))
+        if frame.shape != (self.size[1], self.size[0], 3):
+            raise ValueError(f"expected a {self.size[1]}×{self.size[0]}×3 frame, got {frame.shape}")
+        if self._writer is None:
+            self._start()
+        self._writer.send(np.ascontiguousarray(frame, dtype=np.uint8))
         self.frames += 1
 
     def close(self):
