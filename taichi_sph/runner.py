@@ -1,19 +1,24 @@
 """`taichi-sph run`: one scene headless, with the outputs of CONTRACT.md.
 
-Outputs are written as the run goes, so that whatever stops it (the end, a divergence, Ctrl-C) leaves
-valid files: stats.csv flushed per row, the MP4 closed, JSON and NPZ renamed into place.
+Outputs are written as the run goes, so that whatever stops it (the end, a divergence, Ctrl-C, a
+cluster's SIGTERM) leaves valid files: stats.csv flushed per row, the MP4 closed, everything else
+written to a temporary name and renamed into place. Ctrl-C is taken between steps, never in the middle
+of a frame; a second Ctrl-C stops at once.
 """
 import math
 import os
+import signal
 import sys
+import threading
 import time
 
-from . import runtime
-from .errors import Diverged, UserError
+from .errors import Diverged, Interrupted, UserError
 from .io import files
+from .progress import Progress
 
 STATS_COLUMNS = ["frame", "step", "time", "kinetic_energy", "mean_density", "mean_density_error",
                  "max_density_error", "max_speed"]
+CHUNK_STEPS = 20  # steps between looks at Ctrl-C and the progress bar
 
 
 def frame_steps(cfg) -> list[int]:
@@ -25,12 +30,19 @@ def frame_steps(cfg) -> list[int]:
 
 
 def prepare_out_dir(path: str) -> str:
+    """Create the output folder and prove it writable by writing into it (as root, os.access lies)."""
+    def bad(why):
+        return UserError(f"cannot write there ({why}): expected a folder that can be created and written",
+                         source=path, key="--out")
+
     try:
         os.makedirs(path, exist_ok=True)
+        probe = os.path.join(path, f".write-test-{os.getpid()}")
+        with open(probe, "w"):
+            pass
+        os.remove(probe)
     except OSError as e:
-        raise UserError(f"cannot create the output folder: {e.strerror}", source=path) from None
-    if not os.access(path, os.W_OK | os.X_OK):
-        raise UserError("the output folder is not writable", source=path)
+        raise bad(e.strerror or str(e)) from None
     return path
 
 
@@ -40,26 +52,30 @@ class Outputs:
     def __init__(self, out: str, cfg, sim):
         self.out, self.cfg, self.sim = out, cfg, sim
         output, render = cfg["output"], cfg["render"]
-        self.renderer = None
-        self.video = None
+        self.renderer = self.video = self.vtk = None
         if output["video"] or output["frames"]:
-            from .render.offscreen import OffscreenRenderer
+            from .render.offscreen import make_renderer
 
-            self.renderer = OffscreenRenderer(sim, render["width"], render["height"], render["color_by"])
+            self.renderer = make_renderer(sim, render, cfg.source)
+        for folder in ("frames", "states", "ply"):
+            if output[folder]:
+                os.makedirs(os.path.join(out, folder), exist_ok=True)
+        if output["vtk"]:
+            from .io.vtk import VtkSeries
+
+            self.vtk = VtkSeries(os.path.join(out, "vtk"))
+        self.stats = files.StatsWriter(os.path.join(out, "stats.csv"), STATS_COLUMNS)
         if output["video"]:
             from .io.video import VideoWriter
 
             self.video = VideoWriter(os.path.join(out, "video.mp4"), render["width"], render["height"],
                                      render["fps"])
-        for folder, wanted in (("frames", output["frames"]), ("states", output["states"])):
-            if wanted:
-                os.makedirs(os.path.join(out, folder), exist_ok=True)
-        self.stats = files.StatsWriter(os.path.join(out, "stats.csv"), STATS_COLUMNS)
         self.frames = 0
 
     def frame(self, index: int, stats: dict):
         sim, output = self.sim, self.cfg["output"]
         self.stats.write({"frame": index, "step": sim.step_count, "time": sim.time, **stats})
+        name = f"frame_{index:05d}"
         if self.renderer is not None:
             image = self.renderer.render()
             if self.video is not None:
@@ -67,44 +83,133 @@ class Outputs:
             if output["frames"]:
                 import imageio.v3 as iio
 
-                iio.imwrite(os.path.join(self.out, "frames", f"frame_{index:05d}.png"), image)
-        if output["states"]:
-            files.write_npz(os.path.join(self.out, "states", f"frame_{index:05d}.npz"), sim.state())
+                png = iio.imwrite("<bytes>", image, extension=".png")
+                files.write_bytes(os.path.join(self.out, "frames", name + ".png"), png)
+        if output["states"] or output["vtk"] or output["ply"]:
+            state = sim.state()
+            if output["states"]:
+                files.write_npz(os.path.join(self.out, "states", name + ".npz"), state)
+            if self.vtk is not None:
+                self.vtk.write(index, state)
+            if output["ply"]:
+                from .io.ply import ply_bytes
+
+                files.write_bytes(os.path.join(self.out, "ply", name + ".ply"), ply_bytes(state))
         self.frames += 1
 
     def close(self):
         if self.video is not None:
             self.video.close()
+        if self.renderer is not None:
+            self.renderer.close()
         self.stats.close()
+
+
+class StopRequests:
+    """SIGINT (Ctrl-C) and SIGTERM (a cluster's time limit) ask the run to stop at the next safe point;
+    the same signal a second time stops it at once."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __enter__(self):
+        self.signum = None
+        self._previous = {}
+        if threading.current_thread() is threading.main_thread():
+            for s in self.SIGNALS:
+                self._previous[s] = signal.signal(s, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        if self.signum is not None:
+            raise Interrupted(signum)
+        self.signum = signum
+
+    def check(self):
+        if self.signum is not None:
+            raise Interrupted(self.signum)
+
+    def __exit__(self, *exc):
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+
+
+def inject_fault(sim, fault: str):
+    """debug.fault: break the state on purpose, to test what a divergence leaves behind."""
+    dim = sim.dim
+    if fault == "nan":
+        sim.particles.v[0] = [float("nan")] * dim
+    elif fault == "outside":
+        upper = sim.config["domain"]["upper"]
+        sim.particles.x[0] = [u + 1.0 for u in upper]
+
+
+OUTPUT_FILES = ("summary.json", "stats.csv", "video.mp4", "final_state.npz")
+OUTPUT_FOLDERS = {"frames": ".png", "states": ".npz", "vtk": ".vtp", "ply": ".ply"}
+
+
+def clear_outputs(out: str):
+    """Remove what an earlier run wrote here (our files only), so nothing stale mixes with this run."""
+    for name in OUTPUT_FILES:
+        path = os.path.join(out, name)
+        if os.path.isfile(path):
+            os.remove(path)
+    for folder, ext in OUTPUT_FOLDERS.items():
+        path = os.path.join(out, folder)
+        if os.path.isdir(path):
+            for name in os.listdir(path):
+                if name.startswith("frame_") and name.endswith(ext) or name == "frames.pvd":
+                    os.remove(os.path.join(path, name))
 
 
 def run(cfg, out: str, arch: str, quiet: bool = False) -> int:
     out = prepare_out_dir(out)
+    clear_outputs(out)
     files.write_text(os.path.join(out, "config.toml"), cfg.to_toml())
+    from . import runtime
+
     actual = runtime.init(arch)
     from .simulation import Simulation
 
     sim = Simulation(cfg)
     started = time.perf_counter()
     outputs = Outputs(out, cfg, sim)
-    status, code, message = "ok", 0, None
     schedule = frame_steps(cfg)
     total = cfg["simulation"]["steps"]
+    debug = cfg["debug"]
+    progress = Progress(total, label=cfg.name, quiet=quiet)
+    status, code, message, stats = "ok", 0, None, {}
     try:
-        for index, step in enumerate(schedule):
-            sim.advance(step - sim.step_count)
-            outputs.frame(index, sim.check())
-            if not quiet:
-                _progress(sim, total, started)
-        sim.advance(total - sim.step_count)
-        sim.check()
+        with StopRequests() as stop:
+            frame = 0
+            while True:
+                while frame < len(schedule) and schedule[frame] == sim.step_count:
+                    if debug["fault"] != "none" and sim.step_count >= debug["fault_step"]:
+                        inject_fault(sim, debug["fault"])
+                    stats = sim.check()
+                    outputs.frame(frame, stats)
+                    frame += 1
+                if sim.step_count >= total:
+                    break
+                target = schedule[frame] if frame < len(schedule) else total
+                sim.advance(min(target - sim.step_count, CHUNK_STEPS))
+                progress.update(sim.step_count, f"t = {sim.time:.3f} s  step {sim.step_count}/{total}",
+                                work=sim.n * sim.step_count, work_unit="particle-steps")
+                stop.check()
+            if schedule[-1] != sim.step_count:
+                stats = sim.check()
     except Diverged as e:
         status, code, message = "diverged", e.exit_code, str(e)
-        print(f"error: {message}", file=sys.stderr)
+    except Interrupted as e:
+        status, code = "interrupted", 128 + e.signum
+        message = f"interrupted ({e}) at step {sim.step_count} (t = {sim.time:.6g} s)"
     except KeyboardInterrupt:
         status, code, message = "interrupted", 130, f"interrupted at step {sim.step_count}"
-        print(message, file=sys.stderr)
+    except BaseException as e:
+        status, message = "failed", f"{type(e).__name__}: {e}"
+        raise
     finally:
+        progress.close(sim.step_count, f"t = {sim.time:.3f} s  step {sim.step_count}/{total}",
+                       work_unit="particle-steps")
         outputs.close()
         wall = time.perf_counter() - started
         files.write_npz(os.path.join(out, "final_state.npz"), sim.state())
@@ -119,20 +224,18 @@ def run(cfg, out: str, arch: str, quiet: bool = False) -> int:
             "solver": cfg["simulation"]["solver"],
             "arch": actual,
             "frames": outputs.frames,
+            "renderer": outputs.renderer.name if outputs.renderer else None,
             "config": cfg.source,
+            "final": {k: v for k, v in stats.items() if k != "problem"},
         }
         if message:
             summary["message"] = message
         files.write_json(os.path.join(out, "summary.json"), summary)
-    if not quiet and code == 0:
-        print(f"\nwrote {out}/ ({outputs.frames} frames, {sim.step_count} steps, {wall:.1f} s)",
+    if code == 3:
+        print(f"error: {message}", file=sys.stderr)
+    elif code:
+        print(message, file=sys.stderr)
+    elif not quiet:
+        print(f"wrote {out}/ ({outputs.frames} frames, {sim.step_count} steps, {wall:.1f} s)",
               file=sys.stderr)
     return code
-
-
-def _progress(sim, total: int, started: float):
-    done = sim.step_count / max(total, 1)
-    wall = time.perf_counter() - started
-    eta = wall / done - wall if done > 0 else 0.0
-    print(f"\r{100 * done:5.1f}%  t = {sim.time:.3f} s  step {sim.step_count}/{total}  ETA {eta:.0f} s",
-          end="", file=sys.stderr, flush=True)
