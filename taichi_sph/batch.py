@@ -15,6 +15,7 @@ has a row per run of the sweep, rewritten whenever a run ends.
 """
 from __future__ import annotations
 
+import copy
 import csv
 import io
 import itertools
@@ -64,12 +65,12 @@ def load_sweep(path: str) -> Sweep:
     raw = config.read_toml(path)
     for key in raw:
         if key not in SWEEP_KEYS:
-            raise UserError(f"unknown key{config._suggest(key, SWEEP_KEYS)}: expected base, [set] and "
+            raise UserError(f"unknown key{config.suggest(key, SWEEP_KEYS)}: expected base, [set] and "
                             f"[sweep]", source=path, key=key)
     base = raw.get("base")
     if not isinstance(base, str):
         raise UserError("expected the path of a scene TOML (relative to the sweep file), got "
-                        + ("nothing" if base is None else config._show(base)), source=path, key="base")
+                        + ("nothing" if base is None else config.show(base)), source=path, key="base")
     base_path = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(path)), base))
     if not os.path.isfile(base_path):
         raise UserError(f"no such file {base_path}: expected the path of a scene TOML, relative to the "
@@ -82,7 +83,7 @@ def load_sweep(path: str) -> Sweep:
                         key="sweep")
     for key, values in axes.items():
         if not isinstance(values, list) or not values:
-            raise UserError(f"expected a non-empty list of values, got {config._show(values)}",
+            raise UserError(f"expected a non-empty list of values, got {config.show(values)}",
                             source=path, key=f"sweep.{key}")
         if key in fixed:
             raise UserError("is both in [set] and in [sweep]: expected one of them", source=path,
@@ -106,8 +107,6 @@ def load_sweep(path: str) -> Sweep:
 
 def _resolve(base_raw: dict, base_path: str, overrides: dict, sweep_path: str, name: str):
     """One run's config; an error names the sweep file when the sweep set the key at fault."""
-    import copy
-
     raw = copy.deepcopy(base_raw)
     for key, value in overrides.items():
         config.apply_override(raw, key, value, source=sweep_path)

@@ -92,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
         return e.exit_code
     except Interrupted as e:
         print(f"interrupted ({e})", file=sys.stderr)
-        return 128 + e.signum
+        return e.exit_code
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -117,10 +117,10 @@ def apply_override(raw: dict, key: str, value, source: str = "--set") -> None:
 
 def _check_known(key: str, source: str, shown: str | None = None) -> None:
     if key not in BY_KEY:
-        raise UserError(f"unknown key{_suggest(key, BY_KEY)}", source=source, key=shown or key)
+        raise UserError(f"unknown key{suggest(key, BY_KEY)}", source=source, key=shown or key)
 
 
-def _suggest(name: str, candidates) -> str:
+def suggest(name: str, candidates) -> str:
     match = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
     return f" (did you mean {match[0]!r}?)" if match else ""
 
@@ -131,7 +131,7 @@ def check_value(p: Param, value, dim: int, source: str, shown_key: str | None = 
     key = shown_key or p.key
 
     def bad():
-        return UserError(f"expected {p.expectation()}, got {_show(value)}", source=source, key=key)
+        return UserError(f"expected {p.expectation()}, got {show(value)}", source=source, key=key)
 
     if p.kind == "int":
         if isinstance(value, bool) or not isinstance(value, int):
@@ -155,7 +155,7 @@ def check_value(p: Param, value, dim: int, source: str, shown_key: str | None = 
                 or any(isinstance(a, bool) or not isinstance(a, (int, float)) or not math.isfinite(a)
                        for a in value)):
             raise UserError(f"expected a list of {length} numbers (simulation.dim = {dim}), "
-                            f"got {_show(value)}", source=source, key=key)
+                            f"got {show(value)}", source=source, key=key)
         return [float(a) for a in value]
     if p.kind in ("int", "float"):
         if p.lo is not None and (value < p.lo or (p.lo_open and value == p.lo)):
@@ -165,7 +165,7 @@ def check_value(p: Param, value, dim: int, source: str, shown_key: str | None = 
     return value
 
 
-def _show(value) -> str:
+def show(value) -> str:
     if isinstance(value, str):
         return f'"{value}"'
     if isinstance(value, bool):
@@ -180,13 +180,14 @@ def resolve(raw: dict, source: str = "<config>") -> Config:
     for name, value in raw.items():
         if name in SECTIONS:
             if not isinstance(value, dict):
-                raise UserError(f"expected a table [{name}], got {_show(value)}", source=source, key=name)
+                raise UserError(f"expected a table [{name}], got {show(value)}", source=source, key=name)
         elif name in TABLE_ARRAYS:
             if not isinstance(value, list) or not all(isinstance(t, dict) for t in value):
                 raise UserError(f"expected an array of tables [[{name}]]", source=source, key=name)
         else:
             known = list(SECTIONS) + list(TABLE_ARRAYS)
-            raise UserError(f"unknown section{_suggest(name, known)}", source=source, key=name)
+            hint = " (a sweep file? run it with `taichi-sph batch`)" if name in ("base", "sweep") else ""
+            raise UserError(f"unknown section{suggest(name, known)}{hint}", source=source, key=name)
         tables = value if name in TABLE_ARRAYS else [value]
         for table in tables:
             for key in table:

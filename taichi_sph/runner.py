@@ -173,64 +173,27 @@ def run(cfg, out: str, arch: str, quiet: bool = False) -> int:
     sim = Simulation(cfg)
     started = time.perf_counter()
     outputs = Outputs(out, cfg, sim)
-    schedule = frame_steps(cfg)
-    total = cfg["simulation"]["steps"]
-    debug = cfg["debug"]
-    progress = Progress(total, label=cfg.name, quiet=quiet)
+    progress = Progress(cfg["simulation"]["steps"], label=cfg.name, quiet=quiet)
     status, code, message, stats = "ok", 0, None, {}
-    try:
-        with StopRequests() as stop:
-            frame = 0
-            while True:
-                while frame < len(schedule) and schedule[frame] == sim.step_count:
-                    if debug["fault"] != "none" and sim.step_count >= debug["fault_step"]:
-                        inject_fault(sim, debug["fault"])
-                    stats = sim.check()
-                    outputs.frame(frame, stats)
-                    frame += 1
-                if sim.step_count >= total:
-                    break
-                target = schedule[frame] if frame < len(schedule) else total
-                sim.advance(min(target - sim.step_count, CHUNK_STEPS))
-                progress.update(sim.step_count, f"t = {sim.time:.3f} s  step {sim.step_count}/{total}",
-                                work=sim.n * sim.step_count, work_unit="particle-steps")
-                stop.check()
-            if schedule[-1] != sim.step_count:
-                stats = sim.check()
-    except Diverged as e:
-        status, code, message = "diverged", e.exit_code, str(e)
-    except Interrupted as e:
-        status, code = "interrupted", 128 + e.signum
-        message = f"interrupted ({e}) at step {sim.step_count} (t = {sim.time:.6g} s)"
-    except KeyboardInterrupt:
-        status, code, message = "interrupted", 130, f"interrupted at step {sim.step_count}"
-    except BaseException as e:
-        status, message = "failed", f"{type(e).__name__}: {e}"
-        raise
-    finally:
-        progress.close(sim.step_count, f"t = {sim.time:.3f} s  step {sim.step_count}/{total}",
-                       work_unit="particle-steps")
-        outputs.close()
-        wall = time.perf_counter() - started
-        files.write_npz(os.path.join(out, "final_state.npz"), sim.state())
-        summary = {
-            "status": status,
-            "particles": sim.n,
-            "steps": sim.step_count,
-            "sim_time": sim.time,
-            "wall_seconds": wall,
-            "particle_steps_per_second": sim.n * sim.step_count / wall if wall > 0 else 0.0,
-            "dim": cfg.dim,
-            "solver": cfg["simulation"]["solver"],
-            "arch": actual,
-            "frames": outputs.frames,
-            "renderer": outputs.renderer.name if outputs.renderer else None,
-            "config": cfg.source,
-            "final": {k: v for k, v in stats.items() if k != "problem"},
-        }
-        if message:
-            summary["message"] = message
-        files.write_json(os.path.join(out, "summary.json"), summary)
+    # Signals stay deferred until the outputs are closed, so a Ctrl-C while closing cannot cut the MP4.
+    with StopRequests() as stop:
+        try:
+            stats = simulate(sim, outputs, progress, stop)
+        except Diverged as e:
+            status, code, message = "diverged", e.exit_code, str(e)
+        except Interrupted as e:
+            status, code = "interrupted", e.exit_code
+            message = f"interrupted ({e}) at step {sim.step_count} (t = {sim.time:.6g} s)"
+        except BaseException as e:
+            status, message = "failed", f"{type(e).__name__}: {e}"
+            raise
+        finally:
+            progress.close(sim.step_count, _progress_text(sim, cfg), work_unit="particle-steps")
+            outputs.close()
+            wall = time.perf_counter() - started
+            files.write_npz(os.path.join(out, "final_state.npz"), sim.state())
+            files.write_json(os.path.join(out, "summary.json"),
+                             summary_of(sim, cfg, actual, outputs, wall, status, message, stats))
     if code == 3:
         print(f"error: {message}", file=sys.stderr)
     elif code:
@@ -239,3 +202,50 @@ def run(cfg, out: str, arch: str, quiet: bool = False) -> int:
         print(f"wrote {out}/ ({outputs.frames} frames, {sim.step_count} steps, {wall:.1f} s)",
               file=sys.stderr)
     return code
+
+
+def simulate(sim, outputs, progress, stop) -> dict:
+    """Step to the end, writing each frame when its step comes; the last statistics."""
+    cfg = sim.config
+    schedule, total, debug = frame_steps(cfg), cfg["simulation"]["steps"], cfg["debug"]
+    frame, stats = 0, {}
+    while True:
+        while frame < len(schedule) and schedule[frame] == sim.step_count:
+            if debug["fault"] != "none" and sim.step_count >= debug["fault_step"]:
+                inject_fault(sim, debug["fault"])
+            stats = sim.check()
+            outputs.frame(frame, stats)
+            frame += 1
+        if sim.step_count >= total:
+            break
+        target = schedule[frame] if frame < len(schedule) else total
+        sim.advance(min(target - sim.step_count, CHUNK_STEPS))
+        progress.update(sim.step_count, _progress_text(sim, cfg), work=sim.n * sim.step_count,
+                        work_unit="particle-steps")
+        stop.check()
+    return stats if schedule[-1] == sim.step_count else sim.check()
+
+
+def _progress_text(sim, cfg) -> str:
+    return f"t = {sim.time:.3f} s  step {sim.step_count}/{cfg['simulation']['steps']}"
+
+
+def summary_of(sim, cfg, arch, outputs, wall, status, message, stats) -> dict:
+    summary = {
+        "status": status,
+        "particles": sim.n,
+        "steps": sim.step_count,
+        "sim_time": sim.time,
+        "wall_seconds": wall,
+        "particle_steps_per_second": sim.n * sim.step_count / wall if wall > 0 else 0.0,
+        "dim": cfg.dim,
+        "solver": cfg["simulation"]["solver"],
+        "arch": arch,
+        "frames": outputs.frames,
+        "renderer": outputs.renderer.name if outputs.renderer else None,
+        "config": cfg.source,
+        "final": {k: v for k, v in stats.items() if k != "problem"},
+    }
+    if message:
+        summary["message"] = message
+    return summary

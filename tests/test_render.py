@@ -109,3 +109,15 @@ def test_ggui_forced_without_vulkan_is_a_clear_error(tmp_path):
     errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
     assert len(errors) == 1 and "render.renderer" in errors[0] and "Vulkan" in errors[0]
     assert "Traceback" not in result.stderr
+
+
+def test_a_fixed_colour_scale_is_kept():
+    # render.color_max far above every speed: all the fluid is the colour map's slow end.
+    from taichi_sph.render.colormap import WATER
+
+    sim = scene(2)
+    sim.config["render"]["color_max"] = 1e6
+    sim.advance(400)
+    image = SoftwareRenderer(sim, 200, 100, "speed").render()
+    fluid = image[fluid_mask(image)].astype(float)
+    assert len(fluid) > 100 and np.abs(fluid - np.array(WATER[0]) * 255).max() <= 2

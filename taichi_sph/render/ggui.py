@@ -18,12 +18,12 @@ from .. import defaults
 from . import colormap
 
 BACKGROUND = (0.06, 0.07, 0.10)
+BOX_COLOR = (0.55, 0.60, 0.70)
+FIELDS = ("speed", "density", "pressure", "none")
 # The top of the automatic colour scale is this percentile of the particles' values, so that a few
 # splashing or wall-pressed particles do not turn the rest of the fluid one dark colour.
 COLOR_PERCENTILE = 0.99
 HISTOGRAM_BINS = 256
-BOX_COLOR = (0.55, 0.60, 0.70)
-FIELDS = ("speed", "density", "pressure", "none")
 
 
 def ensure_runtime_dir():
@@ -67,7 +67,10 @@ class ParticleView:
         cap = self.particles.capacity
         self.color = ti.Vector.field(3, ti.f32, cap)
         self.value_max = ti.field(ti.f32, ())
-        self.range = AutoRange(fixed=float(render["color_max"]))
+        # A range per field (the window switches between them); render.color_max fixes the scene's own.
+        self.ranges = {f: AutoRange(fixed=float(render["color_max"]) if f == color_by else 0.0)
+                       for f in FIELDS}
+        self.range = self.ranges[color_by]
         self.histogram = ti.field(ti.i32, HISTOGRAM_BINS)
         # The smallest automatic scale, from the scene's own scales (v_ref = √(2 g H), defaults.py):
         # a tank at rest shows its round-off as noise otherwise.
@@ -169,7 +172,7 @@ class ParticleView:
         field = color_by or self.color_by
         hi = 1.0
         if field != "none":
-            hi = self.range.update(self.scale_top(field))
+            hi = self.ranges[field].update(self.scale_top(field))
         self._fill(field, hi)
 
     # --- drawing -------------------------------------------------------------------------------
