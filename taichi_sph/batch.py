@@ -170,7 +170,7 @@ def batch(path: str, out: str | None, jobs: int = 1, shard: str | None = None, a
     out = prepare_out_dir(out or os.path.join("output", Path(path).stem))
     mine = [r for r in sweep.runs if r.index % shard_count == shard_index]
     todo = [r for r in mine if not is_done(r, out)]
-    progress = Progress(len(todo), label=Path(path).stem, quiet=quiet)
+    progress = Progress(len(todo), label=Path(path).stem, quiet=quiet, window=None)
     progress.message(f"{len(sweep.runs)} runs in the sweep, {len(mine)} in this shard, {len(mine) - len(todo)} "
                      f"already done, {len(todo)} to run, {min(jobs, max(len(todo), 1))} at a time, into {out}/")
     write_summary(sweep, out)

@@ -1,8 +1,8 @@
 """Progress on stderr: a bar redrawn in place on a terminal, a plain line now and then otherwise
 (logs, CI, a cluster's job output), nothing when quiet.
 
-The rate and the ETA come from the last few seconds, so the start (Taichi compiling kernels) does not
-skew them for the whole run.
+The rate and the ETA of a run come from its last few seconds, so the start (Taichi compiling kernels)
+does not skew them for the whole run; a sweep's come from its whole time so far.
 """
 import os
 import shutil
@@ -17,7 +17,9 @@ RATE_WINDOW_SECONDS = 10.0
 
 class Progress:
     def __init__(self, total: float, label: str = "", quiet: bool = False, stream=None,
-                 line_seconds: float | None = None):
+                 line_seconds: float | None = None, window: float | None = RATE_WINDOW_SECONDS):
+        """`window`: the seconds the rate and ETA look back over; None: since the start (for work that
+        arrives in lumps, like the runs of a sweep)."""
         self.total = max(total, 1)
         self.label = label
         self.stream = stream or sys.stderr
@@ -28,6 +30,7 @@ class Progress:
         self.line_seconds = line_seconds
         self.start = time.perf_counter()
         self.last_shown = -1e9 if self.tty else self.start  # plain lines: the first after line_seconds
+        self.window = window
         self.samples = deque()
         self.drawn = False
 
@@ -37,8 +40,11 @@ class Progress:
             return
         now = time.perf_counter()
         self.samples.append((now, done, work if work is not None else done))
-        while len(self.samples) > 2 and now - self.samples[1][0] > RATE_WINDOW_SECONDS:
-            self.samples.popleft()
+        while len(self.samples) > 2 and (self.window is None or now - self.samples[1][0] > self.window):
+            if self.window is None:
+                del self.samples[1]  # keep the first and the last
+            else:
+                self.samples.popleft()
         if now - self.last_shown < (REDRAW_SECONDS if self.tty else self.line_seconds):
             return
         self.last_shown = now

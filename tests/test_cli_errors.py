@@ -1,6 +1,12 @@
 """Bad input through the real command line: exit 2 and one `error:` line naming the file, the key and
 what was expected; never a traceback (CONTRACT.md)."""
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
+
+from taichi_sph.config import load
 
 from cli_helpers import error_line, taichi_sph, tiny_2d
 
@@ -67,13 +73,19 @@ def test_bad_config_is_one_error_line(tmp_path, case, command):
         assert not (tmp_path / "out" / "summary.json").exists(), "a bad config must not start a run"
 
 
-def test_the_good_config_passes(tmp_path):
-    # The cases above are bad only where they differ from this one.
+def test_the_good_config_passes_and_check_prints_it_resolved(tmp_path):
+    # The cases above are bad only where they differ from this one. Through the console script too.
     path = tmp_path / "scene.toml"
     path.write_text(GOOD)
-    result = taichi_sph("check", path)
-    assert result.returncode == 0, result.stderr
-    assert "dt = " in result.stdout and "# derived" in result.stdout
+    script = Path(sys.executable).parent / "taichi-sph"
+    for result in (taichi_sph("check", path), subprocess.run([script, "check", path], capture_output=True,
+                                                             text=True)):
+        assert result.returncode == 0 and result.stderr == "", result.stderr
+        assert "dt = " in result.stdout and "# derived" in result.stdout
+    # What check prints is a config: it loads back to the same scene, nothing left to derive.
+    resolved = tmp_path / "resolved.toml"
+    resolved.write_text(result.stdout)
+    assert load(resolved).values == load(path).values and not load(resolved).derived
 
 
 @pytest.mark.parametrize("case", ["missing", "directory", "not utf-8"])

@@ -35,7 +35,9 @@ def images(request):
         ggui = OffscreenRenderer(sim, 200, 100, "speed")
     except VulkanUnavailable as e:
         skip_or_fail(f"GGUI needs Vulkan: {e}")
-    return request.param, sim, ggui.render(), SoftwareRenderer(sim, 200, 100, "speed").render()
+    ggui_image = ggui.render()
+    ggui.close()
+    return request.param, sim, ggui_image, SoftwareRenderer(sim, 200, 100, "speed").render()
 
 
 def test_renderers_draw_frames_of_the_requested_size(images):

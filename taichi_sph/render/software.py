@@ -49,7 +49,7 @@ class SoftwareRenderer:
         self.edges = view.box.shape[0] // 2
 
     def close(self):
-        pass
+        """Nothing to release (the fields live as long as Taichi does)."""
 
     def render(self) -> np.ndarray:
         """The current state as an (height, width, 3) uint8 image, top row first."""
