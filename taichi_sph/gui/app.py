@@ -178,8 +178,7 @@ class App:
         if req.panel:
             self.panel.visible = not self.panel.visible
         if req.next_color:
-            self.color_by = next_color(self.color_by)
-            self.view.range.hi = 0.0  # a new field gets its own range at once
+            self.color_by = next_color(self.color_by)  # each field keeps its own colour range
         if req.pause:
             self.paused = not self.paused
         if req.step:

@@ -146,7 +146,7 @@ def _read(path: str):
             raise UserError(f"line {number} is not JSON: expected a taichi-sph input recording",
                             source=path) from None
     if not records or not isinstance(records[0], dict) or records[0].get("format") != FORMAT:
-        raise UserError(f"expected a taichi-sph input recording (from `view --record-input`)", source=path)
+        raise UserError("expected a taichi-sph input recording (from `view --record-input`)", source=path)
     if records[0].get("version") != VERSION:
         raise UserError(f"expected version {VERSION} of the input recording format, got "
                         f"{records[0].get('version')}", source=path)
