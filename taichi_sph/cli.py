@@ -82,6 +82,17 @@ def build_parser() -> argparse.ArgumentParser:
     _add_arch(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--profile", action="store_true", help="print Taichi's kernel profile too")
+
+    p = sub.add_parser("validate", help="the dam break against Martin & Moyce (1952) and the "
+                       "hydrostatic tank: error tables, plots and a report")
+    p.add_argument("--out", default="output/validation", help="output folder (default: output/validation/)")
+    p.add_argument("--solver", action="append", help="a solver to validate (repeatable; default: all)")
+    p.add_argument("--boundary", action="append", help="a boundary.method (repeatable; default: all)")
+    p.add_argument("--resolution", type=int, action="append", help="a/Δx of the dam break "
+                   "(repeatable; default: 20, 40 and 80)")
+    p.add_argument("--until", type=float, help="simulate the dam break to T = t√(2g/a) (default 9.5)")
+    p.add_argument("--quick", action="store_true", help="a/20 only, to T = 3.8 (the size CI runs)")
+    _add_arch(p)
     return parser
 
 
@@ -162,6 +173,10 @@ def dispatch(args) -> int:
         cfg = _load(args)
         return view(cfg, arch=_arch(args, cfg), max_frames=args.max_frames, save_state=args.save_state,
                     record=args.record, record_input=args.record_input, substeps=args.substeps)
+    if args.command == "validate":
+        from .validation import main as validate
+
+        return validate(args)
     raise UserError(f"unknown command {args.command!r}")
 
 

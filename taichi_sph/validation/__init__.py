@@ -1,0 +1,94 @@
+"""`taichi-sph validate`: the dam break of Martin & Moyce (1952) and the hydrostatic tank, for every
+solver and boundary method, as error tables, PNG plots and a Markdown report.
+
+Everything runs in-process: a config dict resolved (config.resolve), a Simulation advanced and
+sampled. The solver and the boundary are only config keys (`simulation.solver`, `boundary.method`),
+so a new solver is validated by naming it, or by default once it is in solvers.SOLVERS.
+"""
+import os
+import sys
+
+from ..errors import UserError
+from . import plots, report
+from .suite import RESOLUTIONS, UNTIL_T, run_case
+
+NO_PLOTS = "matplotlib is not installed, so there are no plots (pip install -e '.[validate]')."
+QUICK_UNTIL_T = 3.8  # the error window T ≤ 3.3 and room for a fitted time shift of up to 0.5
+
+
+def solver_names() -> list[str]:
+    from ..solvers import SOLVERS
+
+    return list(SOLVERS)
+
+
+def boundary_names() -> list[str]:
+    from ..params import BY_KEY
+
+    return list(BY_KEY["boundary.method"].choices)
+
+
+def _check(names, known, flag):
+    for name in names:
+        if name not in known:
+            raise UserError(f"expected one of {', '.join(known)}, got {name!r}", source=flag)
+
+
+def validate(out: str, solvers=None, boundaries=None, resolutions=RESOLUTIONS, until_T: float = UNTIL_T,
+             command: str = "taichi-sph validate", log=print) -> list:
+    """Run every (solver, boundary) case and write report.md, results.json and the plots to `out`."""
+    solvers = solvers or solver_names()
+    boundaries = boundaries or boundary_names()
+    _check(solvers, solver_names(), "--solver")
+    _check(boundaries, boundary_names(), "--boundary")
+    if any(n < 4 for n in resolutions):
+        raise UserError(f"expected resolutions a/Δx of at least 4, got {list(resolutions)}", source="--resolution")
+    if until_T <= 0:
+        raise UserError(f"expected a positive T, got {until_T}", source="--until")
+    try:  # before minutes of simulation, not after
+        os.makedirs(out, exist_ok=True)
+    except OSError as e:
+        raise UserError(f"cannot create the output folder: {e.strerror}", source=out) from None
+    cases = []
+    for solver in solvers:
+        for boundary in boundaries:
+            log(f"{solver} ({boundary}):")
+            cases.append(run_case(solver, boundary, resolutions, until_T, log=log))
+    write(cases, out, command, log)
+    return cases
+
+
+def write(cases, out: str, command: str, log=print) -> list[str]:
+    """report.md, results.json and (with matplotlib) the plots; prints the tables. Returns the plots."""
+    names, note = [], ""
+    if plots.available():
+        names = plots.write_all(cases, out)
+    else:
+        note = NO_PLOTS
+        log(f"note: {note}")
+    with open(os.path.join(out, "results.json"), "w") as f:
+        f.write(report.results_json(cases))
+    with open(os.path.join(out, "report.md"), "w") as f:
+        f.write(report.markdown(cases, command, names, note))
+    log("")
+    for table in (report.front_table, report.scale_table, report.tank_table):
+        log(table(cases) + "\n")
+    for line in report.verdicts(cases):
+        log(line)
+    log(f"wrote {os.path.join(out, 'report.md')}" + (f" and {len(names)} plots" if names else ""))
+    return names
+
+
+def main(args) -> int:
+    """The command: flags from cli.py. Exit 3 when a run diverged (everything else is still written)."""
+    from .. import runtime
+
+    runtime.init(args.arch or "cpu")
+    resolutions = args.resolution or ([20] if args.quick else list(RESOLUTIONS))
+    until_T = args.until or (QUICK_UNTIL_T if args.quick else UNTIL_T)
+    command = " ".join(["taichi-sph"] + sys.argv[1:]) if sys.argv[1:2] == ["validate"] else "taichi-sph validate"
+    cases = validate(args.out, args.solver, args.boundary, resolutions, until_T, command=command)
+    diverged = [d for c in cases for d in c.diverged]
+    for d in diverged:
+        print(f"error: {d}", file=sys.stderr)
+    return 3 if diverged else 0

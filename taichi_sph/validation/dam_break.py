@@ -1,0 +1,99 @@
+"""The 2D dam break of Martin & Moyce (1952): the scene, and the front and column height over time.
+
+A column a wide and 2a high stands at the back wall (x = 0) of a tank 20a long. Everything else
+(h, k, μ, dt) is left to the derived defaults, which scale with a, so the dimensionless problem is the
+same at every a and the same for every solver's own derivation.
+"""
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..config import resolve
+from ..errors import Diverged
+from . import experiment, measure
+
+# The data run out to Z ≈ 14 at T ≈ 9.2, and SPH fronts run ahead of the experiment: at 20a the far
+# wall stays out of the record.
+TANK_LENGTH = 20.0
+TANK_HEIGHT = 2.5  # above the column; the collapse never reaches it
+SAMPLE_DT = 0.05  # the front is sampled every 0.05 in T
+WALL_STRIP = 0.1  # the column height is read within 0.1a of the back wall
+
+
+def scene(a: float, resolution: int, solver: str, boundary: str) -> dict:
+    """The raw config: a the column width in metres, resolution = a/Δx."""
+    return {
+        "simulation": {"dim": 2, "solver": solver},
+        "fluid": {"spacing": a / resolution},
+        "domain": {"lower": [0.0, 0.0], "upper": [TANK_LENGTH * a, TANK_HEIGHT * a]},
+        "boundary": {"method": boundary},
+        "block": [{"lower": [0.0, 0.0], "upper": [a, experiment.COLUMN_ASPECT * a]}],
+    }
+
+
+def build(a: float, resolution: int, solver: str, boundary: str):
+    from ..simulation import Simulation
+
+    raw = scene(a, resolution, solver, boundary)
+    return Simulation(resolve(raw, source=f"<dam break: {solver}, {boundary}, a = {a} m, a/{resolution}>"))
+
+
+@dataclass
+class DamBreakRun:
+    solver: str
+    boundary: str
+    a: float
+    resolution: int
+    particles: int
+    dt: float
+    steps: int = 0
+    wall_seconds: float = 0.0
+    diverged: str | None = None
+    T: np.ndarray = field(default_factory=lambda: np.zeros(0))  # t·√(2g/a)
+    Z: np.ndarray = field(default_factory=lambda: np.zeros(0))  # front / a
+    tau: np.ndarray = field(default_factory=lambda: np.zeros(0))  # t·√(g/a)
+    H: np.ndarray = field(default_factory=lambda: np.zeros(0))  # column height / a
+
+    @property
+    def label(self) -> str:
+        return f"{self.solver} ({self.boundary}), a/{self.resolution}"
+
+
+def sample(sim, a: float, until_T: float) -> DamBreakRun:
+    """Run `sim` from its initial state to T = until_T, recording Z(T) and H(τ) every SAMPLE_DT."""
+    cfg = sim.config
+    g = math.hypot(*cfg["simulation"]["gravity"])
+    dt, spacing = cfg["simulation"]["dt"], cfg["fluid"]["spacing"]
+    run = DamBreakRun(solver=cfg["simulation"]["solver"], boundary=cfg["boundary"]["method"], a=a,
+                      resolution=round(a / spacing), particles=sim.n, dt=dt)
+    every = max(1, round(SAMPLE_DT / float(experiment.front_time(dt, a, g))))
+    t, front, height = [], [], []
+    start = time.perf_counter()
+    sim.reset()
+    while True:
+        x = sim.state()["x"]
+        t.append(sim.time)
+        front.append(measure.surge_front(x, spacing) / a)
+        height.append(measure.column_height(x, spacing, WALL_STRIP * a) / a)
+        if experiment.front_time(sim.time, a, g) >= until_T:
+            break
+        sim.advance(every)
+        try:
+            sim.check()
+        except Diverged as e:
+            run.diverged = str(e)
+            break
+    run.steps, run.wall_seconds = sim.step_count, time.perf_counter() - start
+    run.T, run.tau = experiment.front_time(t, a, g), experiment.height_time(t, a, g)
+    run.Z, run.H = np.array(front), np.array(height)
+    return run
+
+
+def run(a: float, resolution: int, solver: str, boundary: str, until_T: float) -> DamBreakRun:
+    start = time.perf_counter()
+    sim = build(a, resolution, solver, boundary)
+    result = sample(sim, a, until_T)
+    result.wall_seconds = time.perf_counter() - start  # the kernels' compilation included
+    return result

@@ -1,0 +1,157 @@
+"""The hydrostatic tank: fluid D deep at rest must carry p = ρ0·g·depth.
+
+A square tank of fluid (D by D, in a box 1.5 D tall) starts on the lattice at ρ0 and no pressure, so
+it first sinks and rings with sound waves. Viscosity does nothing to a fluid at rest, so the tank is
+settled with ten times the derived viscosity (the derived one is an artificial viscosity sized for
+flows, and barely damps the tank's acoustic mode), for SETTLE_TIME √(D/g). Then the pressure of
+every particle is compared with ρ0·g·depth, in layers h thick, away from the free surface and the
+floor (within 2h of either the kernel support is cut off).
+"""
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..config import resolve
+from ..errors import Diverged
+from ..kernels import coefficients
+from . import measure
+
+DEPTH = 1.0  # metres; the problem scales with D like the dam break (derived defaults)
+SETTLE_TIME = 20.0  # in √(D/g)
+SETTLE_VISCOSITY_FACTOR = 10.0
+SAMPLES = 100
+SETTLED_SPEED = 0.05  # settled: every particle slower than 5% of √(g D)
+TARGET = 0.02  # the issue's target: within 2% of ρ0·g·depth
+
+
+def scene(resolution: int, solver: str, boundary: str) -> dict:
+    D = DEPTH
+    return {
+        "simulation": {"dim": 2, "solver": solver},
+        "fluid": {"spacing": D / resolution},
+        "domain": {"lower": [0.0, 0.0], "upper": [D, 1.5 * D]},
+        "boundary": {"method": boundary},
+        "block": [{"lower": [0.0, 0.0], "upper": [D, D]}],
+    }
+
+
+def settling_config(resolution: int, solver: str, boundary: str):
+    raw = scene(resolution, solver, boundary)
+    source = f"<hydrostatic tank: {solver}, {boundary}, D/{resolution}>"
+    mu = resolve(raw, source)["fluid"].get("viscosity")
+    if mu:  # a solver without a viscosity key settles on its own damping
+        raw["fluid"]["viscosity"] = SETTLE_VISCOSITY_FACTOR * mu
+    return resolve(raw, source)
+
+
+def pressure_gradient_factor(dim: int, spacing: float, h: float) -> float:
+    """κ of muller03: its symmetric pressure force −Σ V_j (p_i + p_j)/2 ∇W_ij is −κ∇p on a lattice.
+
+    The average (p_i + p_j)/2 halves the gradient of Σ V_j p_j ∇W_ij ≈ ∇p, and on the h = 2Δx
+    lattice the spiky gradient sum falls short by another 11% (2D) or 4% (3D): κ ≈ 0.44 (2D). At rest
+    κ∇p = ρ0 g, so muller03 carries ρ0·g·depth/κ (README, tests/test_physics.py)."""
+    reach = int(math.ceil(h / spacing))
+    offs = np.arange(-reach, reach + 1) * spacing
+    xj = np.stack(np.meshgrid(*[offs] * dim, indexing="ij"), -1).reshape(-1, dim)
+    r = np.linalg.norm(xj, axis=1)
+    keep = (r > 0) & (r < h)
+    xj, r = xj[keep], r[keep]
+    grad = (coefficients(dim, h)["spiky_grad"] * (h - r) ** 2 / r)[:, None] * (-xj)  # ∇_i W(x_i − x_j)
+    p = xj[:, 0]  # a unit pressure gradient along x, p_i = 0 at x_i = 0
+    return float((spacing**dim * p / 2 * grad[:, 0]).sum())
+
+
+# What each solver's pressure is expected to be at rest, as a multiple of ρ0·g·depth, when it is not
+# the physical 1 (drawn in the plot beside the physical line).
+def predicted_ratio(cfg) -> float | None:
+    if cfg["simulation"]["solver"] == "muller03":
+        fluid = cfg["fluid"]
+        return 1.0 / pressure_gradient_factor(cfg.dim, fluid["spacing"], fluid["smoothing_radius"])
+    return None
+
+
+@dataclass
+class TankRun:
+    solver: str
+    boundary: str
+    resolution: int
+    particles: int
+    dt: float
+    steps: int = 0
+    wall_seconds: float = 0.0
+    diverged: str | None = None
+    settled_speed: float = math.nan  # max speed / √(g D) at the end
+    surface: float = math.nan  # the free surface at the end / D
+    t: np.ndarray = field(default_factory=lambda: np.zeros(0))  # in √(D/g)
+    mean_density_error: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    max_density_error: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    depth: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per particle, at the end, in m
+    pressure: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per particle, in Pa
+    layer_depth: np.ndarray = field(default_factory=lambda: np.zeros(0))  # the compared layers
+    layer_pressure: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    reference: float = 0.0  # ρ0·g, Pa/m
+    predicted_ratio: float | None = None
+
+    @property
+    def layer_ratio(self) -> np.ndarray:
+        """p / (ρ0·g·depth) per layer."""
+        return self.layer_pressure / (self.reference * self.layer_depth)
+
+    @property
+    def max_error(self) -> float:
+        """The largest |p / (ρ0·g·depth) − 1| over the layers."""
+        return self.max_error_against(1.0)
+
+    def max_error_against(self, ratio: float) -> float:
+        """The largest |p / (ratio·ρ0·g·depth) − 1| over the layers: against a solver's own prediction."""
+        return float(np.max(np.abs(self.layer_ratio / ratio - 1.0))) if len(self.layer_depth) else math.nan
+
+    @property
+    def slope_ratio(self) -> float:
+        """The least-squares slope of p = s·depth over the layers, over ρ0·g."""
+        d, p = self.layer_depth, self.layer_pressure
+        return float(np.sum(d * p) / np.sum(d * d) / self.reference) if len(d) else math.nan
+
+    @property
+    def passed(self) -> bool:
+        return self.diverged is None and self.max_error <= TARGET
+
+
+def run(resolution: int, solver: str, boundary: str) -> TankRun:
+    from ..simulation import Simulation
+
+    start = time.perf_counter()
+    cfg = settling_config(resolution, solver, boundary)
+    sim = Simulation(cfg)
+    fluid, g = cfg["fluid"], math.hypot(*cfg["simulation"]["gravity"])
+    spacing, h, rho0 = fluid["spacing"], fluid["smoothing_radius"], fluid["rest_density"]
+    dt, unit = cfg["simulation"]["dt"], math.sqrt(DEPTH / g)
+    result = TankRun(solver=solver, boundary=boundary, resolution=resolution, particles=sim.n, dt=dt,
+                     reference=rho0 * g, predicted_ratio=predicted_ratio(cfg))
+    every = max(1, round(SETTLE_TIME * unit / dt / SAMPLES))
+    t, mean_err, max_err = [], [], []
+    for _ in range(SAMPLES):
+        sim.advance(every)
+        try:
+            stats = sim.check()
+        except Diverged as e:
+            result.diverged = str(e)
+            break
+        t.append(sim.time / unit)
+        mean_err.append(stats["mean_density_error"])
+        max_err.append(stats["max_density_error"])
+    result.t, result.mean_density_error, result.max_density_error = map(np.array, (t, mean_err, max_err))
+    result.steps = sim.step_count
+    if result.diverged is None:
+        result.settled_speed = stats["max_speed"] / math.sqrt(g * DEPTH)
+        state = sim.state()
+        x = state["x"]
+        surface = measure.free_surface(x, spacing)  # the floor is at y = 0, a depth `surface` down
+        result.surface = surface / DEPTH
+        result.depth, result.pressure = surface - x[:, 1], state["pressure"]
+        result.layer_depth, result.layer_pressure = measure.layer_means(
+            result.depth, result.pressure, h, 2 * h, surface - 2 * h)
+    result.wall_seconds = time.perf_counter() - start
+    return result

@@ -1,0 +1,118 @@
+"""The plots, with matplotlib (the optional `validate` extra: pip install -e '.[validate]')."""
+import os
+
+import numpy as np
+
+from . import experiment, metrics
+
+EXPERIMENT_MARKERS = {1.125: "o", 2.25: "s"}
+
+
+def available() -> bool:
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only, never a window
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _experiment(ax):
+    data = experiment.martin_moyce_front()
+    for width, T, Z in data.series():
+        ax.plot(T, Z, EXPERIMENT_MARKERS.get(width, "^"), mfc="none", color="k",
+                label=f"Martin & Moyce 1952, a = {width:g} in")
+    ax.axvline(metrics.FRONT_T_MAX, color="0.7", lw=0.8, ls=":")
+
+
+def dam_break(cases, path: str):
+    """Z(T) beside the experiment and H(τ), each case at its finest resolution."""
+    plt = _pyplot()
+    fig, (front, column) = plt.subplots(1, 2, figsize=(11, 4.2))
+    _experiment(front)
+    for c in cases:
+        run, errors = c.fronts[-1]
+        extra = f", mean |ΔZ| = {errors.mean_abs_dz:.3f}" if errors else ""
+        front.plot(run.T, run.Z, label=run.label + extra)
+        column.plot(run.tau, run.H, label=run.label)
+    front.set(xlabel="T = t √(2g/a)", ylabel="Z = x/a (surge front)", xlim=(0, None), ylim=(0, None),
+              title="surge front")
+    column.set(xlabel="τ = t √(g/a)", ylabel="H = y/a (column at the back wall)", xlim=(0, None),
+               ylim=(0, 2.1), title="residual column (no data in the reference)")
+    front.legend(fontsize=8)
+    column.legend(fontsize=8)
+    _save(fig, path)
+
+
+def convergence(cases, path: str):
+    """Per case, Z(T) at every resolution, and the coarsest again at a = 1 m (scale independence)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(cases), figsize=(5.5 * len(cases), 4.2), squeeze=False)
+    for ax, c in zip(axes[0], cases):
+        _experiment(ax)
+        for run, errors in c.fronts:
+            extra = f", {errors.mean_abs_dz:.3f}" if errors else ""
+            ax.plot(run.T, run.Z, label=f"a/{run.resolution} (a = {run.a:g} m){extra}")
+        if c.scale and c.scale.large.diverged is None:
+            large = c.scale.large
+            ax.plot(large.T, large.Z, "k--", lw=0.8, label=f"a/{large.resolution} (a = {large.a:g} m)")
+        ax.set(xlabel="T = t √(2g/a)", ylabel="Z = x/a", xlim=(0, None), ylim=(0, None),
+               title=f"{c.name}: resolution")
+        ax.legend(fontsize=8)
+    _save(fig, path)
+
+
+def hydrostatic(cases, path: str):
+    """Pressure against depth beside ρ0·g·depth, and the density error over time."""
+    plt = _pyplot()
+    fig, (prof, dens) = plt.subplots(1, 2, figsize=(11, 4.2))
+    depth_max = 0.0
+    for c in cases:
+        t = c.tank
+        if t.diverged:
+            continue
+        scatter = prof.plot(t.depth, t.pressure / 1e3, ".", ms=1.5, alpha=0.3)[0]
+        prof.plot(t.layer_depth, t.layer_pressure / 1e3, "o", color=scatter.get_color(), ms=4,
+                  label=f"{c.name}, D/{t.resolution}: layers (max error {t.max_error:.1%})")
+        if t.predicted_ratio:
+            d = np.array([0.0, t.depth.max()])
+            prof.plot(d, t.predicted_ratio * t.reference * d / 1e3, "--", color=scatter.get_color(), lw=1,
+                      label=f"{c.solver} predicts ρ0 g d / κ = {t.predicted_ratio:.2f} ρ0 g d")
+        depth_max = max(depth_max, t.depth.max())
+        line = dens.plot(t.t, 100 * t.mean_density_error, label=f"{c.name}: mean")[0]
+        dens.plot(t.t, 100 * t.max_density_error, ":", color=line.get_color(), label=f"{c.name}: max")
+    ref = next((c.tank.reference for c in cases if not c.tank.diverged), 9810.0)
+    d = np.array([0.0, depth_max])
+    prof.plot(d, ref * d / 1e3, "k-", lw=1.2, label="ρ0 g depth")
+    prof.set(xlabel="depth below the free surface (m)", ylabel="pressure (kPa)", title="hydrostatic tank")
+    prof.legend(fontsize=8)
+    dens.set(xlabel="t √(g/D)", ylabel="compression max(ρ − ρ0, 0)/ρ0 (%)", ylim=(0, None),
+             title="density error while settling")
+    dens.legend(fontsize=8)
+    _save(fig, path)
+
+
+def _save(fig, path: str):
+    fig.tight_layout()
+    os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+    fig.savefig(path, dpi=110)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
+def write_all(cases, out: str) -> list[str]:
+    """The PNG file names written under `out`."""
+    names = {"dam_break.png": dam_break, "dam_break_convergence.png": convergence,
+             "hydrostatic.png": hydrostatic}
+    for name, draw in names.items():
+        draw(cases, os.path.join(out, name))
+    return list(names)

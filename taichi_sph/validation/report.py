@@ -1,0 +1,179 @@
+"""The error tables (printed, and in report.md) and results.json."""
+import json
+import math
+
+from . import dam_break, experiment, hydrostatic, measure, metrics
+
+# What limits a solver or a boundary method, in the report when it is in it (with measured numbers).
+LIMITS = {
+    "muller03": (
+        "`muller03`: its symmetrised pressure force is −κ∇p with κ = {kappa:.3f} on the h = 2Δx lattice "
+        "(the average (p_i + p_j)/2 halves the gradient, the spiky sum loses 11% more), so a tank at "
+        "rest carries p = ρ0·g·depth/κ = {ratio:.2f} ρ0·g·depth, and its density ρ − ρ0 = p/k with "
+        "it. That is the method, not a bug: it cannot meet the 2% target."
+    ),
+    "reflect": (
+        "`reflect` walls have no friction and no particles beyond them: a particle at a wall lacks "
+        "neighbours there, so its density and pressure are low and it is pressed into a layer flat "
+        "against the wall (the settled tank's surface is at {surface:.2f} D, not D). The dam-break "
+        "front runs ahead of the experiment at finer spacings (see the fitted shift): a frictionless "
+        "floor, and less artificial viscosity (it scales with h)."
+    ),
+}
+
+
+def _f(value, digits=3) -> str:
+    return "—" if value is None or math.isnan(value) else f"{value:.{digits}f}"
+
+
+def _table(head: list[str], rows: list[list]) -> str:
+    lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+    lines += ["| " + " | ".join(str(v) for v in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def front_table(cases) -> str:
+    data = experiment.martin_moyce_front()
+    head = ["solver", "boundary", "a/Δx", "particles", "mean abs ΔZ", "fitted shift s", "mean abs ΔZ at s"]
+    head += [f"dZ/dT, T {lo:g}–{hi:g} (exp. {metrics.front_speed(data.T, data.Z, (lo, hi)):.2f})"
+             for lo, hi in metrics.SPEED_WINDOWS]
+    rows = []
+    for c in cases:
+        for run, e in c.fronts:
+            row = [c.solver, c.boundary, run.resolution, run.particles]
+            if e is None:
+                row += [run.diverged or "too short"] + [""] * (2 + len(metrics.SPEED_WINDOWS))
+            else:
+                row += [f"{e.mean_abs_dz:.3f}", f"{e.shift:+.2f}", f"{e.mean_abs_dz_shifted:.3f}"]
+                row += [_f(sim, 2) for _, sim, _ in e.speeds]
+            rows.append(row + [f"{run.wall_seconds:.0f}"])
+    return _table(head + ["wall s"], rows)
+
+
+def scale_table(cases) -> str:
+    head = ["solver", "boundary", "a/Δx", "a (m)", "abs ΔZ: max / mean", "abs ΔH: max / mean", "wall s"]
+    rows = [[c.solver, c.boundary, s.small.resolution, f"{s.small.a:g} vs {s.large.a:g}",
+             f"{_f(s.max_dz, 4)} / {_f(s.mean_dz, 4)}", f"{_f(s.max_dh, 4)} / {_f(s.mean_dh, 4)}",
+             f"{s.large.wall_seconds:.0f}"] for c in cases for s in [c.scale]]
+    return _table(head, rows)
+
+
+def tank_table(cases) -> str:
+    head = ["solver", "boundary", "D/Δx", "max abs(p/(ρ0 g d) − 1)", "slope / ρ0 g",
+            "predicted p/(ρ0 g d); layers' max error against it", "free surface / D", "max speed / √(gD)",
+            "density error: mean / max", "wall s"]
+    rows = []
+    for c in cases:
+        t = c.tank
+        row = [c.solver, c.boundary, t.resolution]
+        if t.diverged:
+            row += [t.diverged] + [""] * 5
+        else:
+            predicted = t.predicted_ratio or 1.0
+            row += [f"{t.max_error:.3f}", f"{t.slope_ratio:.3f}",
+                    f"{predicted:.3f}; {t.max_error_against(predicted):.3f}", f"{t.surface:.3f}",
+                    f"{t.settled_speed:.3f}",
+                    f"{t.mean_density_error[-1]:.4f} / {t.max_density_error[-1]:.4f}"]
+        rows.append(row + [f"{t.wall_seconds:.0f}"])
+    return _table(head, rows)
+
+
+def _met(value: float, target: float) -> str:
+    return "met" if value <= target else f"missed by {value - target:.3f}"
+
+
+def verdicts(cases) -> list[str]:
+    """One line per target: met or missed, and by how much. The front is judged at the finest
+    resolution each solver ran, where the solution has converged most."""
+    lines = []
+    finest = [(c, r, e) for c in cases for r, e in c.fronts[-1:] if e]
+    if finest:
+        c, r, e = min(finest, key=lambda f: f[2].mean_abs_dz)
+        lines.append(f"front: best is {c.name} at a/{r.resolution}, mean |ΔZ| = {e.mean_abs_dz:.3f} unshifted "
+                     f"(target ≤ {metrics.FRONT_TARGET:.2f}: {_met(e.mean_abs_dz, metrics.FRONT_TARGET)}); "
+                     f"{e.mean_abs_dz_shifted:.3f} with the fitted shift s = {e.shift:+.2f}")
+    for c in cases:
+        t = c.tank
+        if t.diverged is None:
+            lines.append(f"hydrostatic: {c.name} at D/{t.resolution}, max |p/(ρ0 g d) − 1| = "
+                         f"{t.max_error:.3f} (target ≤ {hydrostatic.TARGET:.2f}: "
+                         f"{_met(t.max_error, hydrostatic.TARGET)})")
+    return lines
+
+
+def markdown(cases, command: str, plots: list[str], note: str = "") -> str:
+    n_points = int((experiment.martin_moyce_front().T <= metrics.FRONT_T_MAX).sum())
+    a, a_large = cases[0].fronts[0][0].a, cases[0].scale.large.a
+    limits = [LIMITS[name].format(kappa=1 / (c.tank.predicted_ratio or 1), ratio=c.tank.predicted_ratio,
+                                  surface=c.tank.surface)
+              for c in cases if c.tank.diverged is None for name in (c.solver, c.boundary) if name in LIMITS]
+    parts = [
+        "# Validation: the dam break of Martin & Moyce (1952) and the hydrostatic tank", "",
+        f"Produced by `{command}`.", "",
+        "## Verdicts", "", *[f"- {v}" for v in verdicts(cases)], "",
+        "## Dam break: the surge front", "",
+        f"A column a = {a:g} m wide and 2a high at the back wall of a tank {dam_break.TANK_LENGTH:g}a "
+        f"long, 2D, with the solver's derived defaults. mean |ΔZ| is over the experiment's {n_points} "
+        f"points with T ≤ {metrics.FRONT_T_MAX} (both column widths). The experiment's gate took time to "
+        f"lift, so a time shift s is fitted openly: the s in [{metrics.SHIFTS[0]:g}, {metrics.SHIFTS[-1]:g}] "
+        "minimising mean |ΔZ| of Z_sim(T − s) against Z_exp(T) (s > 0: the simulation runs ahead by s). "
+        "Targets are judged unshifted. The front is the leading edge of the fluid connected to the column "
+        f"(no gap wider than {measure.GAP_SPACINGS:g}Δx), plus Δx/2.", "",
+        front_table(cases), "",
+        f"The column height H(τ) at the back wall (the connected fluid within {dam_break.WALL_STRIP:g}a of "
+        "it) is plotted for the simulations only: the reference data (Fig. 3 of the paper) hold the "
+        "front, not the height.", "",
+        "## Scale independence", "",
+        f"The same dam break at a = {a_large:g} m. With derived defaults (h = 2Δx, c = 10 √(2g·2a), "
+        "k = c², an artificial μ ∝ ρ0 h c, dt ∝ h/c) the dimensionless problem is the same but for the "
+        "rounding of dt (three significant digits) and float32. The flow amplifies those (the curves "
+        "agree to 1e-4 until T ≈ 1.4, then single particles part ways): the fronts agree to a fraction "
+        "of a spacing Δx/a, the column height, where voids open at chaotic times, to a spacing or two.", "",
+        scale_table(cases), "",
+        "## Hydrostatic tank", "",
+        f"Fluid D = {hydrostatic.DEPTH:g} m deep, settled for {hydrostatic.SETTLE_TIME:g} √(D/g) with "
+        f"{hydrostatic.SETTLE_VISCOSITY_FACTOR:g}× the derived viscosity (viscosity does nothing at rest), "
+        "then the pressure in layers h thick, more than 2h from the free surface and the floor, against "
+        "ρ0·g·depth, and against what the solver's own discretisation predicts where that is not "
+        "physical. Surface, speed and density errors are at the end of the settling.", "",
+        tank_table(cases), "",
+    ]
+    if limits:
+        parts += ["## What limits each solver", "", *[f"- {text}" for text in dict.fromkeys(limits)], ""]
+    if note:
+        parts += [note, ""]
+    parts += ["## Plots", "", *[f"![{p}]({p})" for p in plots], ""]
+    return "\n".join(parts)
+
+
+def results_json(cases) -> str:
+    out = []
+    for c in cases:
+        t, s = c.tank, c.scale
+        out.append({
+            "solver": c.solver, "boundary": c.boundary,
+            "dam_break": [{
+                "a": r.a, "resolution": r.resolution, "particles": r.particles, "dt": r.dt,
+                "steps": r.steps, "wall_seconds": r.wall_seconds, "diverged": r.diverged,
+                "mean_abs_dz": e and e.mean_abs_dz, "shift": e and e.shift,
+                "mean_abs_dz_shifted": e and e.mean_abs_dz_shifted,
+                "front_speed": e and [{"window": w, "simulated": sim, "experiment": x} for w, sim, x in e.speeds],
+                "T": r.T.tolist(), "Z": r.Z.tolist(), "tau": r.tau.tolist(), "H": r.H.tolist(),
+            } for r, e in c.fronts],
+            "scale": {"a": [s.small.a, s.large.a], "resolution": s.small.resolution,
+                      **{k: _num(getattr(s, k)) for k in ("max_dz", "mean_dz", "max_dh", "mean_dh")}},
+            "hydrostatic": {
+                "resolution": t.resolution, "particles": t.particles, "steps": t.steps,
+                "wall_seconds": t.wall_seconds, "diverged": t.diverged, "max_error": _num(t.max_error),
+                "slope_ratio": _num(t.slope_ratio), "predicted_ratio": t.predicted_ratio,
+                "settled_speed": _num(t.settled_speed), "surface": _num(t.surface),
+                "layer_depth": t.layer_depth.tolist(), "layer_pressure": t.layer_pressure.tolist(),
+                "t": t.t.tolist(), "mean_density_error": t.mean_density_error.tolist(),
+                "max_density_error": t.max_density_error.tolist(),
+            },
+        })
+    return json.dumps(out, indent=1)
+
+
+def _num(x):
+    return None if x is None or math.isnan(x) else x

@@ -1,0 +1,239 @@
+"""`taichi-sph validate` at the CI size, checked against the experiment and against physics.
+
+One validation run per (solver, boundary) (the dam break at a/20 to T = 3.8 for a = 0.057 m and
+a = 1 m, the tank at D/20: about 30 s each on 2 cores) is shared by every test of this module.
+"""
+import json
+import math
+from itertools import product
+
+import numpy as np
+import pytest
+
+from taichi_sph.config import resolve
+from taichi_sph.solvers import SOLVERS
+from taichi_sph.validation import (QUICK_UNTIL_T, NO_PLOTS, boundary_names, dam_break, experiment,
+                                   measure, metrics, plots, suite, validate, write)
+
+from conftest import skip_or_fail
+
+RESOLUTION = 20  # a/Δx and D/Δx: the coarsest of the report's three
+CASES = list(product(SOLVERS, boundary_names()))
+
+# The issue's targets. A solver or boundary not listed in EXPECTED must meet them.
+TARGETS = {
+    "front": 0.10,  # mean |ΔZ| against Martin & Moyce over T ≤ 3.3, unshifted
+    "front_speed": 0.10,  # |dZ/dT / experiment − 1| over 0.8 ≤ T ≤ 3.3 (experiment: 1.14)
+    "hydrostatic": 0.02,  # max over layers of |p / (ρ0 g depth) − 1|, away from surface and floor
+    "pressure_ratio": 1.0,  # p / (ρ0 g depth) at rest: physical
+}
+# What the solvers on main show at a/20 where it differs from the targets, each with its source.
+EXPECTED = {
+    "muller03": {
+        # Measured at a/20 (taichi-sph validate --quick): mean |ΔZ| 0.045, dZ/dT 1.17 vs 1.14 (+2.6%).
+        # The targets hold at a/20; at a/40 and a/80 the front runs ahead (README, Validation).
+        # Its pressure force is −κ∇p, κ = 0.443 at h = 2Δx (hydrostatic.pressure_gradient_factor):
+        # at rest p = ρ0 g d/κ = 2.26 ρ0 g d, so the physical 2% cannot hold (README, "Notes on the
+        # seed's method"). Checked instead: every layer within 5% of ρ0 g d/κ (measured: 4%, the
+        # one nearest the surface; the slope is within 1%).
+        "hydrostatic": 0.05,
+        "pressure_ratio": "kappa",
+    },
+}
+
+
+def expected(solver: str, boundary: str) -> dict:
+    return {**TARGETS, **EXPECTED.get(solver, {}), **EXPECTED.get((solver, boundary), {})}
+
+
+@pytest.fixture(scope="module")
+def out(tmp_path_factory):
+    return tmp_path_factory.mktemp("validation")
+
+
+@pytest.fixture(scope="module")
+def cases(out):
+    return validate(str(out), [s for s, _ in CASES], boundary_names(), resolutions=[RESOLUTION],
+                    until_T=QUICK_UNTIL_T, log=lambda *a: None)
+
+
+def case_of(cases, solver, boundary):
+    return next(c for c in cases if (c.solver, c.boundary) == (solver, boundary))
+
+
+@pytest.mark.parametrize("solver,boundary", CASES)
+def test_front_against_martin_moyce(cases, solver, boundary):
+    c = case_of(cases, solver, boundary)
+    assert not c.diverged, c.diverged
+    run, errors = c.fronts[0]
+    want = expected(solver, boundary)
+    # The surge front moved (a solver that left the column standing is 2-3 off by T = 3.3)...
+    assert run.Z[-1] > 4.0
+    # ...and it follows the experiment, unshifted.
+    assert errors.mean_abs_dz <= want["front"], errors
+    (_, sim_speed, exp_speed), _ = errors.speeds
+    assert abs(sim_speed / exp_speed - 1) <= want["front_speed"], (sim_speed, exp_speed)
+    # A fitted shift can only improve the fit, and it is reported with its error.
+    assert errors.mean_abs_dz_shifted <= errors.mean_abs_dz
+
+
+@pytest.mark.parametrize("solver,boundary", CASES)
+def test_hydrostatic_tank(cases, solver, boundary):
+    tank = case_of(cases, solver, boundary).tank
+    assert tank.diverged is None, tank.diverged
+    assert tank.settled_speed < 0.05, "the tank has not settled: the comparison is void"
+    assert len(tank.layer_depth) >= 3, "too few layers away from the surface and the floor"
+    want = expected(solver, boundary)
+    if want["pressure_ratio"] == "kappa":
+        ratio = tank.predicted_ratio
+        assert ratio == pytest.approx(2.26, abs=0.01)
+    else:
+        ratio = want["pressure_ratio"]
+    assert tank.max_error_against(ratio) <= want["hydrostatic"], (tank.layer_ratio, ratio)
+
+
+def dimensionless(cfg) -> dict:
+    """The derived values in units of a, g and ρ0."""
+    a, g, rho0 = cfg["block"][0]["upper"][0], 9.81, cfg["fluid"]["rest_density"]
+    fluid = cfg["fluid"]
+    out = {"h": fluid["smoothing_radius"] / a, "dt": cfg["simulation"]["dt"] * math.sqrt(g / a)}
+    if "stiffness" in fluid:
+        out["k"] = fluid["stiffness"] / (g * a)
+    if "viscosity" in fluid:
+        out["mu"] = fluid["viscosity"] / (rho0 * a * math.sqrt(g * a))
+    return out
+
+
+@pytest.mark.parametrize("solver,boundary", CASES)
+def test_derived_defaults_are_free_of_the_length_scale(solver, boundary):
+    # The derived h, k, μ and dt in units of a, g and ρ0 are the same at a = 0.057 m and 1 m, up to
+    # their rounding (params shown with 4 significant digits, dt with 3: at most 0.5%).
+    small, large = (dimensionless(resolve(dam_break.scene(a, RESOLUTION, solver, boundary)))
+                    for a in (suite.A_EXPERIMENT, suite.A_LARGE))
+    assert small.keys() == large.keys()
+    for key in small:
+        assert large[key] == pytest.approx(small[key], rel=5e-3), key
+
+
+# The curves at a = 0.057 m and a = 1 m (a/20, T ≤ 3.8). The two runs are the same dimensionless
+# problem but for the rounding of dt (0.2% apart) and float32, and SPH amplifies such differences:
+# measured with muller03 the curves agree to 1e-4 until T ≈ 1.4, then single particles part ways.
+# Measured against a = 0.057 m at seven scales from 0.02 m to 10 m: mean |ΔZ| 0.002–0.007, max |ΔZ|
+# 0.013–0.042 (1 m: 0.004, 0.016); mean |ΔH| 0.012–0.079 (voids open in the column at the wall at
+# chaotic times: pressure is clamped at zero, nothing holds the fluid together). The bounds, in
+# spacings Δx/a = 0.05, leave room for that and still catch a scale that leaks in (next test).
+SCALE_BOUNDS = {"mean_dz": 0.5, "max_dz": 2.0, "mean_dh": 2.0}
+
+
+@pytest.mark.parametrize("solver,boundary", CASES)
+def test_results_do_not_depend_on_the_length_scale(cases, solver, boundary):
+    s = case_of(cases, solver, boundary).scale
+    assert s.small.a != s.large.a and s.small.resolution == s.large.resolution
+    for key, spacings in SCALE_BOUNDS.items():
+        assert getattr(s, key) <= spacings / RESOLUTION, (key, s)
+
+
+def test_the_scale_check_sees_a_scale_that_leaks_in(cases):
+    # The a = 1 m dam break given the a = 0.057 m stiffness (not rescaled: a sound speed 4.2 times
+    # too low) must fail the bounds above (measured: mean |ΔZ| 0.084, max |ΔZ| 0.145).
+    small = case_of(cases, "muller03", "reflect").scale.small
+    k_small = resolve(dam_break.scene(suite.A_EXPERIMENT, RESOLUTION, "muller03", "reflect"))["fluid"]["stiffness"]
+    sim = dam_break.build(suite.A_LARGE, RESOLUTION, "muller03", "reflect")
+    sim.set("fluid.stiffness", k_small)
+    leaked = suite.compare_scales(small, dam_break.sample(sim, suite.A_LARGE, QUICK_UNTIL_T))
+    assert leaked.mean_dz > SCALE_BOUNDS["mean_dz"] / RESOLUTION, leaked
+    assert leaked.max_dz > SCALE_BOUNDS["max_dz"] / RESOLUTION, leaked
+
+
+def test_the_column_starts_exactly_a_by_2a(cases):
+    # The lattice is cell-centred: the edges are half a spacing beyond the outer particles.
+    run = cases[0].fronts[0][0]
+    assert run.Z[0] == pytest.approx(1.0, abs=1e-6) and run.H[0] == pytest.approx(2.0, abs=1e-6)
+    assert run.T[0] == 0.0 and run.T[-1] >= QUICK_UNTIL_T
+
+
+def test_front_ignores_spray_but_follows_the_fluid():
+    dx = 0.01
+    body = np.stack(np.meshgrid(np.arange(0.5, 30) * dx, np.arange(0.5, 5) * dx), -1).reshape(-1, 2)
+    assert measure.surge_front(body, dx) == pytest.approx(0.30)
+    last = 0.295  # the outermost particle; the edge is half a spacing beyond it
+    near = np.vstack([body, [[last + 2.5 * dx, 0.005]]])  # within the gap of 3 spacings: fluid
+    assert measure.surge_front(near, dx) == pytest.approx(last + 3 * dx)
+    droplet = np.vstack([body, [[last + 4 * dx, 0.005]]])  # 4 spacings ahead: spray
+    assert measure.surge_front(droplet, dx) == pytest.approx(0.30)
+    # The column height is read at the back wall only.
+    strip = 2 * dx
+    assert measure.column_height(np.vstack([body, [[0.2, 0.2]]]), dx, strip) == pytest.approx(0.05)
+    assert measure.column_height(np.vstack([body, [[0.005, 0.2]]]), dx, strip) == pytest.approx(0.05)
+    assert measure.column_height(np.vstack([body, [[0.005, 0.07]]]), dx, strip) == pytest.approx(0.075)
+
+
+def test_time_shift_is_found_and_reported_separately():
+    # A simulation that is the experiment's curve delayed by 0.2: unshifted it is off, the fitted
+    # shift is −0.2 (s > 0 would mean the simulation runs ahead) and then it matches.
+    T = np.linspace(0, 4, 401)
+    curve = lambda t: 1 + 0.3 * t**2  # noqa: E731
+    T_exp = np.array([0.8, 1.2, 1.6, 2.3, 2.9, 3.3, 3.6])
+    shift, err = metrics.best_shift(T, curve(T - 0.2), T_exp, curve(T_exp))
+    assert shift == pytest.approx(-0.2) and err < 1e-3
+    assert metrics.mean_abs_dz(T, curve(T - 0.2), T_exp, curve(T_exp)) > 0.2
+
+
+def test_experiment_data_are_the_reference():
+    data = experiment.martin_moyce_front()
+    assert len(data.T) == 25 and set(data.width_inch) == {1.125, 2.25}
+    assert int((data.T <= metrics.FRONT_T_MAX).sum()) == 9
+    assert data.Z.max() == pytest.approx(13.97)
+
+
+def test_report_holds_the_numbers(cases, out):
+    text = (out / "report.md").read_text()
+    results = json.loads((out / "results.json").read_text())
+    for c, r in zip(cases, results):
+        run, errors = c.fronts[0]
+        row = f"| {c.solver} | {c.boundary} | {run.resolution} | {run.particles} | {errors.mean_abs_dz:.3f} | "
+        assert row in text
+        assert r["dam_break"][0]["mean_abs_dz"] == pytest.approx(errors.mean_abs_dz)
+        assert r["hydrostatic"]["max_error"] == pytest.approx(c.tank.max_error)
+        assert len(r["dam_break"][0]["T"]) == len(run.T)
+    assert "hydrostatic:" in text and "front: best is" in text
+
+
+def test_plots_are_drawn(cases, out):
+    if not plots.available():
+        skip_or_fail("matplotlib is not installed (the `validate` extra)")
+    import imageio.v3 as iio
+
+    for name in ("dam_break.png", "dam_break_convergence.png", "hydrostatic.png"):
+        image = iio.imread(out / name)
+        assert image.shape[0] > 300 and image.shape[1] > 600
+        assert image[..., :3].std() > 10, f"{name} is blank"
+        assert f"]({name})" in (out / "report.md").read_text()
+
+
+def test_without_matplotlib_the_numbers_are_still_written(cases, tmp_path, monkeypatch):
+    monkeypatch.setattr(plots, "available", lambda: False)
+    lines = []
+    assert write(cases, str(tmp_path), "test", log=lines.append) == []
+    assert NO_PLOTS in (tmp_path / "report.md").read_text()
+    assert any(NO_PLOTS in line for line in lines)
+    assert json.loads((tmp_path / "results.json").read_text())[0]["solver"] == cases[0].solver
+    assert not list(tmp_path.glob("*.png"))
+
+
+def test_unknown_solver_is_a_usage_error(capsys, tmp_path):
+    from taichi_sph.cli import main
+
+    assert main(["validate", "--solver", "nosuch", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: --solver: expected one of muller03")
+
+
+def test_front_error_is_measured_on_the_window(cases):
+    # The table's number is the mean over the experiment's 9 points with T ≤ 3.3, recomputed here.
+    run, errors = cases[0].fronts[0]
+    data = experiment.martin_moyce_front()
+    keep = data.T <= 3.3
+    manual = np.mean([abs(np.interp(t, run.T, run.Z) - z) for t, z in zip(data.T[keep], data.Z[keep])])
+    assert errors.mean_abs_dz == pytest.approx(manual)
+    assert math.isfinite(errors.shift) and abs(errors.shift) <= 0.5
