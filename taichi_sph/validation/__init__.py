@@ -42,30 +42,37 @@ def validate(out: str, solvers=None, boundaries=None, resolutions=RESOLUTIONS, u
     _check(solvers, solver_names(), "--solver")
     _check(boundaries, boundary_names(), "--boundary")
     if any(n < 4 for n in resolutions):
-        raise UserError(f"expected resolutions a/Δx of at least 4, got {list(resolutions)}", source="--resolution")
+        raise UserError(f"expected resolutions a/Δx of at least 4, got {list(resolutions)}",
+                        source="--resolution")
     if until_T <= 0:
         raise UserError(f"expected a positive T, got {until_T}", source="--until")
     try:  # before minutes of simulation, not after
         os.makedirs(out, exist_ok=True)
     except OSError as e:
         raise UserError(f"cannot create the output folder: {e.strerror}", source=out) from None
-    cases = []
+    cases, not_run = [], []
     for solver in solvers:
         for boundary in boundaries:
             log(f"{solver} ({boundary}):")
-            cases.append(run_case(solver, boundary, resolutions, until_T, log=log))
-    write(cases, out, command, log)
-    return cases
+            try:
+                cases.append(run_case(solver, boundary, resolutions, until_T, log=log))
+            except UserError as e:  # a combination that the config refuses: report it, run the rest
+                not_run.append(f"{solver} ({boundary}): {e}")
+                log(f"  not run: {e}")
+    if cases:
+        write(cases, out, command, log, not_run)
+    return cases, not_run
 
 
-def write(cases, out: str, command: str, log=print) -> list[str]:
+def write(cases, out: str, command: str, log=print, not_run=()) -> list[str]:
     """report.md, results.json and (with matplotlib) the plots; prints the tables. Returns the plots."""
-    names, note = [], ""
+    names, notes = [], [f"Not run: {text}" for text in not_run]
     if plots.available():
         names = plots.write_all(cases, out)
     else:
-        note = NO_PLOTS
-        log(f"note: {note}")
+        notes.append(NO_PLOTS)
+        log(f"note: {NO_PLOTS}")
+    note = "\n\n".join(notes)
     with open(os.path.join(out, "results.json"), "w") as f:
         f.write(report.results_json(cases))
     with open(os.path.join(out, "report.md"), "w") as f:
@@ -80,15 +87,16 @@ def write(cases, out: str, command: str, log=print) -> list[str]:
 
 
 def main(args) -> int:
-    """The command: flags from cli.py. Exit 3 when a run diverged (everything else is still written)."""
+    """The command: flags from cli.py. Exit 2 when the config refused a case, 3 when a run diverged;
+    the other cases are still run and written."""
     from .. import runtime
 
     runtime.init(args.arch or "cpu")
     resolutions = args.resolution or ([20] if args.quick else list(RESOLUTIONS))
     until_T = args.until or (QUICK_UNTIL_T if args.quick else UNTIL_T)
-    command = " ".join(["taichi-sph"] + sys.argv[1:]) if sys.argv[1:2] == ["validate"] else "taichi-sph validate"
-    cases = validate(args.out, args.solver, args.boundary, resolutions, until_T, command=command)
+    command = "taichi-sph " + " ".join(sys.argv[1:] if sys.argv[1:2] == ["validate"] else ["validate"])
+    cases, not_run = validate(args.out, args.solver, args.boundary, resolutions, until_T, command=command)
     diverged = [d for c in cases for d in c.diverged]
-    for d in diverged:
-        print(f"error: {d}", file=sys.stderr)
-    return 3 if diverged else 0
+    for text in not_run + diverged:
+        print(f"error: {text}", file=sys.stderr)
+    return 2 if not_run else 3 if diverged else 0

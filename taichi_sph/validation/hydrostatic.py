@@ -4,8 +4,8 @@ A square tank of fluid (D by D, in a box 1.5 D tall) starts on the lattice at ρ
 it first sinks and rings with sound waves. Viscosity does nothing to a fluid at rest, so the tank is
 settled with ten times the derived viscosity (the derived one is an artificial viscosity sized for
 flows, and barely damps the tank's acoustic mode), for SETTLE_TIME √(D/g). Then the pressure of
-every particle is compared with ρ0·g·depth, in layers h thick, away from the free surface and the
-floor (within 2h of either the kernel support is cut off).
+every particle, averaged over the last stretch, is compared with ρ0·g·depth, in layers h thick, away
+from the free surface and the floor (within 2h of either the kernel support is cut off).
 """
 import math
 import time
@@ -21,8 +21,10 @@ from . import measure
 DEPTH = 1.0  # metres; the problem scales with D like the dam break (derived defaults)
 SETTLE_TIME = 20.0  # in √(D/g)
 SETTLE_VISCOSITY_FACTOR = 10.0
-SAMPLES = 100
-SETTLED_SPEED = 0.05  # settled: every particle slower than 5% of √(g D)
+SAMPLES = 400  # density error samples while settling (often enough not to alias its ringing)
+# The settled tank still rings faintly (its sound waves are barely damped): the profile is averaged
+# per particle over the last tenth of the settling, many periods of that ringing.
+AVERAGE_FRACTION = 0.1
 TARGET = 0.02  # the issue's target: within 2% of ρ0·g·depth
 
 
@@ -131,8 +133,8 @@ def run(resolution: int, solver: str, boundary: str) -> TankRun:
     result = TankRun(solver=solver, boundary=boundary, resolution=resolution, particles=sim.n, dt=dt,
                      reference=rho0 * g, predicted_ratio=predicted_ratio(cfg))
     every = max(1, round(SETTLE_TIME * unit / dt / SAMPLES))
-    t, mean_err, max_err = [], [], []
-    for _ in range(SAMPLES):
+    t, mean_err, max_err, x_sum, p_sum, averaged = [], [], [], 0.0, 0.0, 0
+    for k in range(SAMPLES):
         sim.advance(every)
         try:
             stats = sim.check()
@@ -142,15 +144,17 @@ def run(resolution: int, solver: str, boundary: str) -> TankRun:
         t.append(sim.time / unit)
         mean_err.append(stats["mean_density_error"])
         max_err.append(stats["max_density_error"])
+        if k >= SAMPLES * (1 - AVERAGE_FRACTION):
+            state = sim.state()
+            x_sum, p_sum, averaged = x_sum + state["x"], p_sum + state["pressure"], averaged + 1
     result.t, result.mean_density_error, result.max_density_error = map(np.array, (t, mean_err, max_err))
     result.steps = sim.step_count
     if result.diverged is None:
         result.settled_speed = stats["max_speed"] / math.sqrt(g * DEPTH)
-        state = sim.state()
-        x = state["x"]
+        x, p = x_sum / averaged, p_sum / averaged
         surface = measure.free_surface(x, spacing)  # the floor is at y = 0, a depth `surface` down
         result.surface = surface / DEPTH
-        result.depth, result.pressure = surface - x[:, 1], state["pressure"]
+        result.depth, result.pressure = surface - x[:, 1], p
         result.layer_depth, result.layer_pressure = measure.layer_means(
             result.depth, result.pressure, h, 2 * h, surface - 2 * h)
     result.wall_seconds = time.perf_counter() - start
