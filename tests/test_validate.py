@@ -1,7 +1,8 @@
 """`taichi-sph validate` at the CI size, checked against the experiment and against physics.
 
 One validation run per (solver, boundary) (the dam break at a/20 to T = 3.8 for a = 0.057 m and
-a = 1 m, the tank at D/20: about 30 s each on 2 cores) is shared by every test of this module.
+a = 1 m, the tank at D/20: 10-15 s for muller03 on 2 busy cores, kernels compiled cold) is shared by
+every test of this module.
 """
 import json
 import math
@@ -13,25 +14,26 @@ import pytest
 from taichi_sph.config import resolve
 from taichi_sph.solvers import SOLVERS
 from taichi_sph.validation import (QUICK_UNTIL_T, NO_PLOTS, boundary_names, dam_break, experiment,
-                                   measure, metrics, plots, suite, validate, write)
+                                   hydrostatic, measure, metrics, plots, suite, validate, write)
 
 from conftest import skip_or_fail
 
 RESOLUTION = 20  # a/Δx and D/Δx: the coarsest of the report's three
 CASES = list(product(SOLVERS, boundary_names()))
 
-# The issue's targets. A solver or boundary not listed in EXPECTED must meet them.
+# What every solver must show at a/20, unless EXPECTED records otherwise for it.
 TARGETS = {
-    "front": 0.10,  # mean |ΔZ| against Martin & Moyce over T ≤ 3.3, unshifted
-    "front_speed": 0.10,  # |dZ/dT / experiment − 1| over 0.8 ≤ T ≤ 3.3 (experiment: 1.14)
-    "hydrostatic": 0.02,  # max over layers of |p / (ρ0 g depth) − 1|, away from surface and floor
+    "front": metrics.FRONT_TARGET,  # the issue's: mean |ΔZ| against Martin & Moyce over T ≤ 3.3, unshifted
+    "front_speed": 0.10,  # ours: |dZ/dT / experiment − 1| over 0.8 ≤ T ≤ 3.3 (experiment: 1.14)
+    "hydrostatic": hydrostatic.TARGET,  # the issue's: max over layers of |p / (ρ0 g depth) − 1|
     "pressure_ratio": 1.0,  # p / (ρ0 g depth) at rest: physical
 }
-# What the solvers on main show at a/20 where it differs from the targets, each with its source.
+# Per solver (or (solver, boundary)): where it differs from TARGETS, with where the number comes from.
 EXPECTED = {
     "muller03": {
-        # Measured at a/20 (taichi-sph validate --quick): mean |ΔZ| 0.045, dZ/dT 1.17 vs 1.14 (+2.6%).
-        # The targets hold at a/20; at a/40 and a/80 the front runs ahead (README, Validation).
+        # Front, measured at a/20 (taichi-sph validate --quick): mean |ΔZ| 0.045, dZ/dT 1.17 vs 1.14
+        # (+2.6%): the targets hold here. NOT at the finer spacings, which CI does not run: 0.102 at
+        # a/40 and 0.175 at a/80, where the front runs ahead (README, Validation).
         # Its pressure force is −κ∇p, κ = 0.443 at h = 2Δx (hydrostatic.pressure_gradient_factor):
         # at rest p = ρ0 g d/κ = 2.26 ρ0 g d, so the physical 2% cannot hold (README, "Notes on the
         # seed's method"). Checked instead: every layer within 8% of ρ0 g d/κ. Measured: 6.1% at
