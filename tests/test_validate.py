@@ -235,12 +235,18 @@ def test_without_matplotlib_the_numbers_are_still_written(cases, tmp_path, monke
     assert not list(tmp_path.glob("*.png"))
 
 
-def test_unknown_solver_is_a_usage_error(capsys, tmp_path):
+@pytest.mark.parametrize("flags,message", [
+    (["--solver", "nosuch"], "error: --solver: expected one of muller03"),
+    (["--boundary", "nosuch"], "error: --boundary: expected one of reflect"),
+    (["--resolution", "2"], "error: --resolution: expected resolutions a/Δx of at least 4"),
+])
+def test_bad_flags_are_one_error_line(capsys, tmp_path, flags, message):
     from taichi_sph.cli import main
 
-    assert main(["validate", "--solver", "nosuch", "--out", str(tmp_path)]) == 2
+    assert main(["validate", *flags, "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("error: --solver: expected one of muller03")
+    assert len(err) == 1 and err[0].startswith(message), err
+    assert not (tmp_path / "out").exists(), "nothing is written before the flags are checked"
 
 
 def test_front_error_is_measured_on_the_window(cases):

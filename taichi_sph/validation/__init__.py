@@ -35,8 +35,11 @@ def _check(names, known, flag):
 
 
 def validate(out: str, solvers=None, boundaries=None, resolutions=RESOLUTIONS, until_T: float = UNTIL_T,
-             command: str = "taichi-sph validate", log=print) -> list:
-    """Run every (solver, boundary) case and write report.md, results.json and the plots to `out`."""
+             command: str = "taichi-sph validate", arch: str = "cpu", log=print) -> tuple[list, list]:
+    """Run every (solver, boundary) case and write report.md, results.json and the plots to `out`.
+    Returns the cases run and a line for each that the config refused."""
+    from .. import runtime
+
     solvers = solvers or solver_names()
     boundaries = boundaries or boundary_names()
     _check(solvers, solver_names(), "--solver")
@@ -50,6 +53,7 @@ def validate(out: str, solvers=None, boundaries=None, resolutions=RESOLUTIONS, u
         os.makedirs(out, exist_ok=True)
     except OSError as e:
         raise UserError(f"cannot create the output folder: {e.strerror}", source=out) from None
+    runtime.init(arch)  # after the checks: bad flags get their one error line and nothing else
     cases, not_run = [], []
     for solver in solvers:
         for boundary in boundaries:
@@ -89,13 +93,11 @@ def write(cases, out: str, command: str, log=print, not_run=()) -> list[str]:
 def main(args) -> int:
     """The command: flags from cli.py. Exit 2 when the config refused a case, 3 when a run diverged;
     the other cases are still run and written."""
-    from .. import runtime
-
-    runtime.init(args.arch or "cpu")
     resolutions = args.resolution or ([20] if args.quick else list(RESOLUTIONS))
     until_T = args.until or (QUICK_UNTIL_T if args.quick else UNTIL_T)
     command = "taichi-sph " + " ".join(sys.argv[1:] if sys.argv[1:2] == ["validate"] else ["validate"])
-    cases, not_run = validate(args.out, args.solver, args.boundary, resolutions, until_T, command=command)
+    cases, not_run = validate(args.out, args.solver, args.boundary, resolutions, until_T, command=command,
+                              arch=args.arch or "cpu")
     diverged = [d for c in cases for d in c.diverged]
     for text in not_run + diverged:
         print(f"error: {text}", file=sys.stderr)
