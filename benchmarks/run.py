@@ -54,7 +54,8 @@ def case_args(dim: int, n: int, solver: str) -> list[str]:
 
 def run_case(dim, n, solver, arch, steps):
     cmd = [sys.executable, "-m", "taichi_sph", "bench", str(ROOT / "benchmarks" / f"dam_break_{dim}d.toml"),
-           "--json", "--steps", str(steps), "--arch", arch, *case_args(dim, n, solver)]
+           "--json", "--steps", str(steps), "--repeat", str(REPEAT), "--arch", arch,
+           *case_args(dim, n, solver)]
     out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
     if out.returncode:
         return {"dim": dim, "target_particles": n, "solver": solver, "error": out.stderr.strip()[-300:]}
@@ -63,9 +64,14 @@ def run_case(dim, n, solver, arch, steps):
     return result
 
 
+# Every case times the same steps of the collapse (steps 20-60, then 60-100, ...: the best of REPEAT
+# blocks), so that every size is measured in the same state of the flow: the cost per step depends
+# on it (a settled lattice is cheaper than the disordered flow after impact).
+STEPS, REPEAT = 40, 3
+
+
 def steps_for(n: int) -> int:
-    """Enough steps for about 2e7 particle-steps per case, but at least 20."""
-    return max(20, min(500, int(2e7 / n)))
+    return STEPS
 
 
 def memory_per_particle(results, dim):

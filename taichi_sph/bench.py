@@ -18,7 +18,10 @@ def peak_rss_bytes() -> int:
     return 0
 
 
-def bench(cfg, arch: str, steps: int, warmup: int, as_json: bool, profile: bool = False) -> int:
+def bench(cfg, arch: str, steps: int, warmup: int, as_json: bool, profile: bool = False,
+          repeat: int = 1) -> int:
+    """Time `steps` steps after `warmup`; with `repeat` > 1, that many blocks of `steps` one after
+    another, reporting the fastest (on a shared machine the fastest block is the least disturbed)."""
     import taichi as ti
 
     actual = runtime.init(arch, kernel_profiler=profile)
@@ -30,10 +33,13 @@ def bench(cfg, arch: str, steps: int, warmup: int, as_json: bool, profile: bool 
     ti.sync()
     if profile:
         ti.profiler.clear_kernel_profiler_info()
-    start = time.perf_counter()
-    sim.advance(steps)
-    ti.sync()
-    wall = time.perf_counter() - start
+    walls = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        sim.advance(steps)
+        ti.sync()
+        walls.append(time.perf_counter() - start)
+    wall = min(walls)
     sim.check()
     result = {
         "particles": sim.n,
@@ -41,6 +47,8 @@ def bench(cfg, arch: str, steps: int, warmup: int, as_json: bool, profile: bool 
         "wall_seconds": wall,
         "particle_steps_per_second": sim.n * steps / wall,
         "steps_per_second": steps / wall,
+        "repeat": repeat,
+        "block_rates": [sim.n * steps / w for w in walls],
         "dim": cfg.dim,
         "solver": cfg["simulation"]["solver"],
         "arch": actual,

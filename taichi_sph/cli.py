@@ -86,6 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("config", nargs="?", help=f"scene TOML file (default: {DEFAULT_CONFIG})")
     p.add_argument("--steps", type=int, default=200, help="timed steps (default 200)")
     p.add_argument("--warmup", type=int, default=20, help="untimed steps first (default 20)")
+    p.add_argument("--repeat", type=int, default=1,
+                   help="time this many blocks of --steps and report the fastest (default 1)")
     _add_set(p)
     _add_arch(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -155,9 +157,10 @@ def dispatch(args) -> int:
         from .bench import bench
 
         _positive(args.steps, "--steps")
+        _positive(args.repeat, "--repeat")
         cfg = _load(args)
         return bench(cfg, arch=_arch(args, cfg), steps=args.steps, warmup=max(args.warmup, 1),
-                     as_json=args.json, profile=args.profile)
+                     as_json=args.json, profile=args.profile, repeat=args.repeat)
     if args.command == "run":
         cfg = _load(args)  # before importing the runner (and Taichi): bad input fails fast
         from .runner import run
