@@ -35,24 +35,19 @@ class Grid:
         self.scan = PrefixSum(self.num_cells)
         # SIMD width of lane_sums: about one cell's worth of particles at h = 2Δx (4 in 2D, 8 in 3D).
         self.lanes = 4 if dim == 2 else 8
-        self.trim_rows = dim == 3  # see _trimmed_rows
-        self.tmp_vec = ti.Vector.field(dim, ti.f32, cap)
-        self.tmp_f32 = ti.field(ti.f32, cap)
-        self.tmp_i32 = ti.field(ti.i32, cap)
-        # The fields that carry state from step to step; solvers may add their own.
-        self.carried = [particles.x, particles.v, particles.id]
+        # The fields that carry state from step to step, each with a buffer for the reorder; solvers
+        # may add their own.
+        self.carried = []
+        for field in (particles.x, particles.v, particles.id):
+            self.carry(field)
 
     def carry(self, field):
         """Keep `field` (one value per slot) attached to its particle through every rebuild."""
-        self._buffer_for(field)
-        self.carried.append(field)
-
-    def _buffer_for(self, field):
         if isinstance(field, ti.MatrixField):
-            if field.n != self.dim or field.m != 1:
-                raise ValueError("only dim-vectors and scalars can be carried through the sort")
-            return self.tmp_vec
-        return self.tmp_f32 if field.dtype == ti.f32 else self.tmp_i32
+            buffer = ti.Vector.field(field.n, field.dtype, self.particles.capacity)
+        else:
+            buffer = ti.field(field.dtype, self.particles.capacity)
+        self.carried.append((field, buffer))
 
     # --- cells -------------------------------------------------------------------------------
     @ti.func
@@ -85,7 +80,7 @@ class Grid:
         # Atomics hand out ranks in whatever order threads arrive; sorting each cell's slots (by x,
         # then by where they came from) makes the new order a function of the state, so runs are
         # reproducible. Sorting by x also puts a row's neighbours of a particle in runs, which the
-        # branch predictor of the force loop likes (5-8% faster once the flow is disordered).
+        # branch predictor of the force loop likes (3-4% faster once the flow is disordered).
         for c in range(self.num_cells):
             lo, hi = self.cell_start[c], self.cell_start[c + 1]
             for k in range(lo + 1, hi):
@@ -97,11 +92,12 @@ class Grid:
                     self.src[m] = self.src[m - 1]
                     m -= 1
                 self.src[m] = s
-        for f in ti.static(self.carried):
-            tmp = ti.static(self._buffer_for(f))
-            for k in range(n):
+        # Two passes for all carried fields together (one parallel task each, not two per field).
+        for k in range(n):
+            for f, tmp in ti.static(self.carried):
                 tmp[k] = f[self.src[k]]
-            for k in range(n):
+        for k in range(n):
+            for f, tmp in ti.static(self.carried):
                 f[k] = tmp[k]
 
     @ti.kernel
@@ -138,61 +134,15 @@ class Grid:
 
         j = i is included (density needs it). Reads the sorted order: call after `build`.
         """
-        if ti.static(self.trim_rows):
-            self._trimmed_rows(i, xi, task, acc)
-        else:
-            c = self.cell_coord(xi)
-            for off in ti.static(self.row_offsets):
-                start, end = self.row_range(c, off)
-                for j in range(start, end):
-                    rij = xi - self.particles.x[j]
-                    r2 = rij.dot(rij)
-                    if r2 >= self.h * self.h:
-                        continue  # (not an `if` around the call: LLVM vectorises this form better)
-                    task(i, j, rij, r2, acc)
-
-    @ti.func
-    def _trimmed_rows(self, i, xi, task: ti.template(), acc: ti.template()):
-        """Each cell is sorted by x, so of the two outer cells of a row only the particles within h
-        of x_i along x are visited: the left cell from its end backwards, the right one from its
-        start, each up to the first particle too far. A third fewer candidates; in 3D (24 per row)
-        that makes the force pass 1.5x faster once the flow is disordered, in 2D (12 per row) the
-        extra loop control costs more than it saves (both measured)."""
-        x = ti.static(self.particles.x)
-        h = self.h
         c = self.cell_coord(xi)
         for off in ti.static(self.row_offsets):
-            row = c
-            inside = True
-            for a in ti.static(range(1, self.dim)):
-                row[a] = c[a] + off[a - 1]
-                if row[a] < 0 or row[a] >= self.res[a]:
-                    inside = False
-            if inside:
-                centre = self.cell_index(row)
-                lo, hi = self.cell_start[centre], self.cell_start[centre + 1]
-                if c[0] > 0:
-                    first = self.cell_start[centre - 1]
-                    for k in range(lo - first):
-                        j = lo - 1 - k
-                        if x[j][0] <= xi[0] - h:
-                            break
-                        self._visit(i, xi, j, task, acc)
-                for j in range(lo, hi):
-                    self._visit(i, xi, j, task, acc)
-                if c[0] < self.res[0] - 1:
-                    last = self.cell_start[centre + 2]
-                    for j in range(hi, last):
-                        if x[j][0] >= xi[0] + h:
-                            break
-                        self._visit(i, xi, j, task, acc)
-
-    @ti.func
-    def _visit(self, i, xi, j, task: ti.template(), acc: ti.template()):
-        rij = xi - self.particles.x[j]
-        r2 = rij.dot(rij)
-        if r2 < self.h * self.h:
-            task(i, j, rij, r2, acc)
+            start, end = self.row_range(c, off)
+            for j in range(start, end):
+                rij = xi - self.particles.x[j]
+                r2 = rij.dot(rij)
+                if r2 >= self.h * self.h:
+                    continue  # (not an `if` around the call: LLVM vectorises this form better)
+                task(i, j, rij, r2, acc)
 
     @ti.func
     def cell_of_index(self, idx):

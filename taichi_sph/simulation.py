@@ -80,7 +80,9 @@ class Simulation:
         seen, total = set(), 0
         for part in (self.particles, self.grid, self.grid.scan, self.solver, self.walls, self.forcing,
                      self.diagnostics):
-            for value in vars(part).values():
+            values = list(vars(part).values())
+            values += [f for v in values if isinstance(v, (list, tuple)) for f in _flatten(v)]
+            for value in values:
                 if isinstance(value, ti.Field) and id(value) not in seen:
                     seen.add(id(value))
                     cells = int(np.prod(value.shape)) if value.shape else 1
@@ -93,6 +95,14 @@ class Simulation:
         out["time"] = np.float64(self.time)
         out["step"] = np.int64(self.step_count)
         return out
+
+
+def _flatten(items):
+    for item in items:
+        if isinstance(item, (list, tuple)):
+            yield from _flatten(item)
+        else:
+            yield item
 
 
 def _dtype_bytes(dtype) -> int:
