@@ -6,12 +6,25 @@ import time
 from . import runtime
 
 
-def bench(cfg, arch: str, steps: int, warmup: int, as_json: bool, profile: bool = False) -> int:
+def peak_rss_bytes() -> int:
+    """The process's peak resident memory (Linux), 0 where unknown: for bytes-per-particle slopes."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return 0
+
+
+def bench(cfg, arch: str, steps: int, warmup: int, as_json: bool, profile: bool = False,
+          repeat: int = 1) -> int:
+    """Time `steps` steps after `warmup`; with `repeat` > 1, that many blocks of `steps` one after
+    another, reporting the fastest (on a shared machine the fastest block is the least disturbed)."""
     import taichi as ti
 
-    actual = runtime.init(arch)
-    if profile:
-        ti.lang.impl.current_cfg().kernel_profiler = True
+    actual = runtime.init(arch, kernel_profiler=profile)
     from .simulation import Simulation
 
     sim = Simulation(cfg)
@@ -20,10 +33,13 @@ def bench(cfg, arch: str, steps: int, warmup: int, as_json: bool, profile: bool 
     ti.sync()
     if profile:
         ti.profiler.clear_kernel_profiler_info()
-    start = time.perf_counter()
-    sim.advance(steps)
-    ti.sync()
-    wall = time.perf_counter() - start
+    walls = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        sim.advance(steps)
+        ti.sync()
+        walls.append(time.perf_counter() - start)
+    wall = min(walls)
     sim.check()
     result = {
         "particles": sim.n,
@@ -31,11 +47,16 @@ def bench(cfg, arch: str, steps: int, warmup: int, as_json: bool, profile: bool 
         "wall_seconds": wall,
         "particle_steps_per_second": sim.n * steps / wall,
         "steps_per_second": steps / wall,
+        "repeat": repeat,
+        "block_rates": [sim.n * steps / w for w in walls],
         "dim": cfg.dim,
         "solver": cfg["simulation"]["solver"],
         "arch": actual,
         "config": cfg.source,
         "dt": cfg["simulation"]["dt"],
+        "peak_rss_bytes": peak_rss_bytes(),
+        "field_bytes": sim.field_bytes(),
+        "field_bytes_per_particle": sim.field_bytes() / sim.n,
     }
     if as_json:
         print(json.dumps(result))
@@ -44,6 +65,7 @@ def bench(cfg, arch: str, steps: int, warmup: int, as_json: bool, profile: bool 
               f"{wall:.3f} s: {result['particle_steps_per_second']:.4g} particle-steps/s "
               f"({result['steps_per_second']:.1f} steps/s)")
     if profile:
-        ti.profiler.print_kernel_profiler_info("trace")
+        # One line per offloaded task of the step kernel (grid rebuild, density, forces, ...).
+        ti.profiler.print_kernel_profiler_info("count")
         sys.stdout.flush()
     return 0

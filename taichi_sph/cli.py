@@ -9,7 +9,7 @@ import os
 import sys
 from pathlib import Path
 
-from .errors import Diverged, UserError
+from .errors import Diverged, Interrupted, UserError
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_CONFIG = "configs/dam_break_2d.toml"
@@ -53,6 +53,30 @@ def build_parser() -> argparse.ArgumentParser:
     _add_set(p)
     _add_arch(p)
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--replay", metavar="FILE", help="play back a session recorded with "
+                   "`view --record-input FILE` (one output frame per window frame)")
+
+    p = sub.add_parser("view", help="the live window: play with the fluid using the mouse")
+    p.add_argument("config", nargs="?", help=f"scene TOML file (default: {DEFAULT_CONFIG})")
+    _add_set(p)
+    _add_arch(p)
+    p.add_argument("--max-frames", type=int, metavar="N", help="close the window after N frames")
+    p.add_argument("--save-state", metavar="FILE.npz",
+                   help="write the final state on exit (the arrays of final_state.npz)")
+    p.add_argument("--record", metavar="FILE.mp4", help="record what the window shows to an MP4")
+    p.add_argument("--record-input", metavar="FILE",
+                   help="record the session's inputs, for `run CONFIG --replay FILE`")
+    p.add_argument("--substeps", type=int, metavar="N",
+                   help="solver steps per frame (default: as many as keep about 30 FPS, at most "
+                        "real time)")
+
+    p = sub.add_parser("batch", help="a parameter sweep: many runs, in parallel, resumable")
+    p.add_argument("sweep", help="sweep TOML file (base = scene file, [sweep] key = [values])")
+    p.add_argument("--out", help="output folder (default: output/<sweep name>/)")
+    p.add_argument("--jobs", type=int, default=1, help="runs at a time, each a process (default 1)")
+    p.add_argument("--shard", metavar="I/N", help="run only runs I, I+N, I+2N, ... (0 <= I < N)")
+    _add_arch(p)
+    p.add_argument("--quiet", action="store_true", help="no progress output")
 
     p = sub.add_parser("check", help="validate a config and print it fully resolved as TOML")
     p.add_argument("config", help="scene TOML file")
@@ -62,15 +86,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("config", nargs="?", help=f"scene TOML file (default: {DEFAULT_CONFIG})")
     p.add_argument("--steps", type=int, default=200, help="timed steps (default 200)")
     p.add_argument("--warmup", type=int, default=20, help="untimed steps first (default 20)")
+    p.add_argument("--repeat", type=int, default=1,
+                   help="time this many blocks of --steps and report the fastest (default 1)")
     _add_set(p)
     _add_arch(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--profile", action="store_true", help="print Taichi's kernel profile too")
+
+    p = sub.add_parser("validate", help="the dam break against Martin & Moyce (1952) and the "
+                       "hydrostatic tank: error tables, plots and a report")
+    p.add_argument("--out", default="output/validation", help="output folder (default: output/validation/)")
+    p.add_argument("--solver", action="append", help="a solver to validate (repeatable; default: all)")
+    p.add_argument("--boundary", action="append", help="a boundary.method (repeatable; default: all)")
+    p.add_argument("--resolution", type=int, action="append", help="a/Δx of the dam break "
+                   "(repeatable; default: 20, 40 and 80)")
+    p.add_argument("--until", type=float, help="simulate the dam break to T = t√(2g/a) (default 9.5)")
+    p.add_argument("--quick", action="store_true", help="a/20 only, to T = 3.8 (the size CI runs)")
+    _add_arch(p)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    # Taichi prints a banner on import to stdout, where `check` and `bench --json` put their output.
+    os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "False")
     try:
         args = build_parser().parse_args(argv)
         return dispatch(args)
@@ -79,6 +118,9 @@ def main(argv: list[str] | None = None) -> int:
         return e.exit_code
     except Diverged as e:
         print(f"error: {e}", file=sys.stderr)
+        return e.exit_code
+    except Interrupted as e:
+        print(f"interrupted ({e})", file=sys.stderr)
         return e.exit_code
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
@@ -97,14 +139,7 @@ def _load(args):
     if getattr(args, "steps", None) is not None and args.command == "run":
         _positive(args.steps, "--steps")
         overrides.append(f"simulation.steps={args.steps}")
-    cfg_path = find_config(args.config)
-    raw = config.read_toml(cfg_path)
-    for text in overrides:
-        key, value = config.parse_override(text)
-        config.apply_override(raw, key, value)
-    if args.command == "run" and args.steps is not None:
-        raw.get("simulation", {}).pop("duration", None)  # --steps replaces the duration
-    return config.resolve(raw, source=cfg_path)
+    return config.load(find_config(args.config), overrides)
 
 
 def _arch(args, cfg) -> str:
@@ -122,24 +157,55 @@ def dispatch(args) -> int:
         from .bench import bench
 
         _positive(args.steps, "--steps")
+        _positive(args.repeat, "--repeat")
         cfg = _load(args)
         return bench(cfg, arch=_arch(args, cfg), steps=args.steps, warmup=max(args.warmup, 1),
-                     as_json=args.json, profile=args.profile)
+                     as_json=args.json, profile=args.profile, repeat=args.repeat)
     if args.command == "run":
+        cfg = _load(args)  # before importing the runner (and Taichi): bad input fails fast
         from .runner import run
 
-        cfg = _load(args)
         out = args.out or os.path.join("output", cfg.name)
-        return run(cfg, out, arch=_arch(args, cfg), quiet=args.quiet)
+        source = None
+        if args.replay:
+            from .gui.replay import Replay
+
+            if args.steps is not None:
+                raise UserError("expected --steps or --replay, not both", source="--replay")
+            source = Replay(args.replay, cfg)
+        return run(cfg, out, arch=_arch(args, cfg), quiet=args.quiet, source=source)
+    if args.command == "view":
+        from .gui.app import view
+
+        _positive(args.max_frames, "--max-frames")
+        _positive(args.substeps, "--substeps")
+        cfg = _load(args)
+        return view(cfg, arch=_arch(args, cfg), max_frames=args.max_frames, save_state=args.save_state,
+                    record=args.record, record_input=args.record_input, substeps=args.substeps)
+    if args.command == "batch":
+        from .batch import batch
+
+        return batch(args.sweep, args.out, jobs=args.jobs, shard=args.shard, arch=args.arch,
+                     quiet=args.quiet)
+    if args.command == "validate":
+        from .validation import main as validate
+
+        return validate(args)
     raise UserError(f"unknown command {args.command!r}")
 
 
 def default_demo() -> int:
     """No arguments: the live window where there is a display, else a headless MP4 (CONTRACT.md)."""
     from . import config
+    from .gui.app import WindowUnavailable, has_display, view
     from .runner import run
 
     cfg = config.load(find_config(DEFAULT_CONFIG))
+    if has_display():
+        try:
+            return view(cfg, arch=cfg["simulation"]["arch"])
+        except WindowUnavailable as e:
+            print(f"note: {e.detail}; writing the demo as a video instead", file=sys.stderr)
     out = "media/demo"
     status = run(cfg, out, arch=cfg["simulation"]["arch"], quiet=False)
     if status == 0:

@@ -77,13 +77,15 @@ def parse_override(text: str, source: str = "--set") -> tuple[str, object]:
     if "=" not in text:
         raise UserError(f"expected KEY=VALUE, got {text!r}", source=source)
     key, raw = (s.strip() for s in text.split("=", 1))
+    word = bool(raw) and all(ch.isalnum() or ch in "_-" for ch in raw)
+    if word and raw.lstrip("+-") in ("nan", "inf"):  # TOML floats, but no key takes them: a word
+        return key, raw
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
-        if raw and all(ch.isalnum() or ch in "_-" for ch in raw):
-            value = raw
-        else:
+        if not word:
             raise UserError(f"cannot parse {raw!r} as a TOML value", source=source, key=key) from None
+        value = raw
     return key, value
 
 
@@ -107,14 +109,18 @@ def apply_override(raw: dict, key: str, value, source: str = "--set") -> None:
     if not isinstance(raw[parts[0]], dict):
         raise UserError("expected a table", source=source, key=parts[0])
     raw[parts[0]][parts[1]] = value
+    # The run's length is one or the other: setting one replaces the file's choice of the other.
+    other = {"simulation.steps": "duration", "simulation.duration": "steps"}.get(key)
+    if other:
+        raw["simulation"].pop(other, None)
 
 
 def _check_known(key: str, source: str, shown: str | None = None) -> None:
     if key not in BY_KEY:
-        raise UserError(f"unknown key{_suggest(key, BY_KEY)}", source=source, key=shown or key)
+        raise UserError(f"unknown key{suggest(key, BY_KEY)}", source=source, key=shown or key)
 
 
-def _suggest(name: str, candidates) -> str:
+def suggest(name: str, candidates) -> str:
     match = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
     return f" (did you mean {match[0]!r}?)" if match else ""
 
@@ -125,7 +131,7 @@ def check_value(p: Param, value, dim: int, source: str, shown_key: str | None = 
     key = shown_key or p.key
 
     def bad():
-        return UserError(f"expected {p.expectation()}, got {_show(value)}", source=source, key=key)
+        return UserError(f"expected {p.expectation()}, got {show(value)}", source=source, key=key)
 
     if p.kind == "int":
         if isinstance(value, bool) or not isinstance(value, int):
@@ -149,7 +155,7 @@ def check_value(p: Param, value, dim: int, source: str, shown_key: str | None = 
                 or any(isinstance(a, bool) or not isinstance(a, (int, float)) or not math.isfinite(a)
                        for a in value)):
             raise UserError(f"expected a list of {length} numbers (simulation.dim = {dim}), "
-                            f"got {_show(value)}", source=source, key=key)
+                            f"got {show(value)}", source=source, key=key)
         return [float(a) for a in value]
     if p.kind in ("int", "float"):
         if p.lo is not None and (value < p.lo or (p.lo_open and value == p.lo)):
@@ -159,7 +165,7 @@ def check_value(p: Param, value, dim: int, source: str, shown_key: str | None = 
     return value
 
 
-def _show(value) -> str:
+def show(value) -> str:
     if isinstance(value, str):
         return f'"{value}"'
     if isinstance(value, bool):
@@ -174,13 +180,14 @@ def resolve(raw: dict, source: str = "<config>") -> Config:
     for name, value in raw.items():
         if name in SECTIONS:
             if not isinstance(value, dict):
-                raise UserError(f"expected a table [{name}], got {_show(value)}", source=source, key=name)
+                raise UserError(f"expected a table [{name}], got {show(value)}", source=source, key=name)
         elif name in TABLE_ARRAYS:
             if not isinstance(value, list) or not all(isinstance(t, dict) for t in value):
                 raise UserError(f"expected an array of tables [[{name}]]", source=source, key=name)
         else:
             known = list(SECTIONS) + list(TABLE_ARRAYS)
-            raise UserError(f"unknown section{_suggest(name, known)}", source=source, key=name)
+            hint = " (a sweep file? run it with `taichi-sph batch`)" if name in ("base", "sweep") else ""
+            raise UserError(f"unknown section{suggest(name, known)}{hint}", source=source, key=name)
         tables = value if name in TABLE_ARRAYS else [value]
         for table in tables:
             for key in table:
@@ -217,6 +224,7 @@ def resolve(raw: dict, source: str = "<config>") -> Config:
             values[array].append(resolved)
 
     _check_scene(values, source)
+    _check_render(values, source)
     _derive(values, missing, given, source)
     _check_stability(values, source)
     return Config(values=values, source=source, derived=missing)
@@ -244,14 +252,25 @@ def _check_scene(values: dict, source: str) -> None:
             if any(c < lo or c > hi for c, lo, hi in zip(corner, lower, upper)):
                 raise UserError(f"{corner} is outside the domain {lower} .. {upper}: the block must lie "
                                 f"inside the container walls", source=source, key=f"block.{i}.{name}")
-        total += math.prod(lattice_counts(b["lower"], b["upper"], spacing))
+        for j in range(i):
+            other = blocks[j]
+            if all(a_lo < b_hi and b_lo < a_hi for a_lo, a_hi, b_lo, b_hi
+                   in zip(b["lower"], b["upper"], other["lower"], other["upper"])):
+                raise UserError(f"overlaps block {j} ({other['lower']} .. {other['upper']}): expected "
+                                f"blocks that do not overlap (their particles would sit on each other)",
+                                source=source, key=f"block.{i}")
+        count = math.prod(lattice_counts(b["lower"], b["upper"], spacing))
+        if count == 0:
+            raise UserError(f"holds no particles at fluid.spacing = {spacing}: expected a block at least "
+                            f"one spacing wide on every axis", source=source, key=f"block.{i}")
+        total += count
+    if total >= 2**31:
+        raise UserError(f"{total:,} particles: expected fewer than 2^31 (Taichi indexes fields with 32-bit "
+                        f"integers); use a larger spacing", source=source, key="fluid.spacing")
     from . import emitters, obstacles
 
     obstacles.check(values["obstacle"], dom, source)
     emitters.check(values["emitter"], dom, source)
-    if total == 0 and not values["emitter"]:
-        raise UserError(f"the blocks hold no particles at fluid.spacing = {spacing}: expected blocks at "
-                        f"least one spacing wide", source=source, key="fluid.spacing")
     h = values["fluid"].get("smoothing_radius", defaults.derive_smoothing_radius(spacing))
     cells = math.prod(max(1, math.ceil((hi - lo) / h)) for lo, hi in zip(lower, upper))
     need = total * BYTES_PER_PARTICLE + cells * BYTES_PER_CELL
@@ -260,6 +279,15 @@ def _check_scene(values: dict, source: str) -> None:
         raise UserError(f"{total:,} particles and {cells:,} grid cells need about {need / 2**30:.1f} GiB, "
                         f"more than this machine's {avail / 2**30:.1f} GiB: expected a larger spacing or "
                         f"a smaller domain", source=source, key="fluid.spacing")
+
+
+def _check_render(values: dict, source: str) -> None:
+    render = values["render"]
+    if values["output"]["video"]:
+        for name in ("width", "height"):
+            if render[name] % 2:
+                raise UserError(f"expected an even number of pixels (H.264 with yuv420p needs even frame "
+                                f"sizes), got {render[name]}", source=source, key=f"render.{name}")
 
 
 def _memory_bytes() -> int:
@@ -277,16 +305,31 @@ def _derive(values: dict, missing: set, given: set, source: str) -> None:
         raise UserError(f"expected a support radius larger than fluid.spacing = {fluid['spacing']}, got "
                         f"{fluid['smoothing_radius']}", source=source, key="fluid.smoothing_radius")
     defaults.DERIVE[sim["solver"]](values, missing)
+    defaults.derive_interaction(values, missing)
     if "simulation.steps" in missing:
-        sim["steps"] = max(1, math.ceil(sim["duration"] / sim["dt"] - 1e-9))
+        sim["steps"] = _steps_for(sim["duration"], sim["dt"])
     elif "simulation.duration" in given:
-        raise UserError("expected simulation.duration or simulation.steps, not both", source=source,
-                        key="simulation.steps")
+        # Both: fine when they agree (a resolved config.toml has both), else ambiguous.
+        if sim["steps"] != _steps_for(sim["duration"], sim["dt"]) and \
+                sim["duration"] != _duration_for(sim["steps"], sim["dt"]):
+            raise UserError(f"expected simulation.duration or simulation.steps, not both (unless they agree: "
+                            f"{sim['duration']} s is {_steps_for(sim['duration'], sim['dt'])} steps of "
+                            f"{sim['dt']} s)", source=source, key="simulation.steps")
     else:
-        sim["duration"] = defaults.round_sig(sim["steps"] * sim["dt"], 6)
+        sim["duration"] = _duration_for(sim["steps"], sim["dt"])
         missing.add("simulation.duration")
         missing.discard("simulation.steps")
     defaults.derive_emitters(values, missing)
+    # Another solver's derived keys stay unset: they are not part of this scene (nor of config.toml).
+    missing -= {k for k in missing if k.split(".")[0] in SOLVER_SECTIONS and k.split(".")[0] != sim["solver"]}
+
+
+def _steps_for(duration: float, dt: float) -> int:
+    return max(1, math.ceil(duration / dt - 1e-9))
+
+
+def _duration_for(steps: int, dt: float) -> float:
+    return defaults.round_sig(steps * dt, 6)
 
 
 def _check_stability(values: dict, source: str) -> None:
@@ -302,10 +345,17 @@ def _check_stability(values: dict, source: str) -> None:
 def load(path: str | os.PathLike, overrides: list[str] = ()) -> Config:
     """A config file plus `--set` overrides, resolved."""
     raw = read_toml(path)
+    keys = set()
     for text in overrides:
         key, value = parse_override(text)
         apply_override(raw, key, value)
-    return resolve(raw, source=str(path))
+        keys.add(key)
+    try:
+        return resolve(raw, source=str(path))
+    except UserError as e:
+        if e.key in keys:  # the value at fault came from the command line
+            raise UserError(e.detail, source="--set", key=e.key) from None
+        raise
 
 
 # --- writing --------------------------------------------------------------------------------------

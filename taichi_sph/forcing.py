@@ -1,14 +1,30 @@
 """Mouse forcing: an external acceleration every solver adds while integrating.
 
 Inside a radius R around the cursor (2D), or around the ray from the camera through the cursor (3D),
-particles are pulled towards the cursor (mode +1) or pushed away (mode −1), and their velocity
-relative to the cursor is damped, so fluid is grabbed and carried rather than blown apart. Both fade
-with w(d) = (1 − (d/R)²)², which is zero, with zero slope, at the ring.
+particles are pulled towards the cursor (mode +1) or pushed away (mode −1) with the peak acceleration
+`strength`, and their velocity relative to the cursor is damped, so fluid is grabbed and carried
+rather than blown apart:
+
+    a = w(d/R) · (mode · strength · (c − x)/max(d, R/4) − damping · (v − v_cursor)),  d = |c − x|,
+
+with c the cursor (or the nearest point of the ray). w is 1 out to R/2 (the grab holds its fluid
+firmly) and then falls by a smoothstep to 0, with zero slope, at the ring; inside R/4 the pull is a
+spring, so fluid gathered at the cursor is not flung back and forth across its centre.
 
 The state lives in fields set between steps (by the window, or by a replay), so it costs one branch
 per particle when inactive and needs no recompilation when it changes.
 """
 import taichi as ti
+
+FULL = 0.5  # full strength out to this fraction of the radius, then a smooth fade to zero at the ring
+CORE = 0.25  # inside this fraction the pull is a spring (no flip of direction at the very centre)
+
+
+@ti.func
+def fade(q):
+    """1 for q ≤ FULL, then smoothstep down to 0 at q = 1 (zero slope at both ends)."""
+    s = ti.min(ti.max((q - FULL) / (1.0 - FULL), 0.0), 1.0)
+    return 1.0 - s * s * (3.0 - 2.0 * s)
 
 
 @ti.data_oriented
@@ -47,9 +63,8 @@ class Forcing:
             dist = offset.norm()
             radius = self.radius[None]
             if dist < radius:
-                q = 1.0 - (dist / radius) ** 2
-                w = q * q
-                toward = offset / ti.max(dist, 1e-6 * radius)
+                w = fade(dist / radius)
+                toward = offset / ti.max(dist, CORE * radius)
                 a = w * (self.mode[None] * self.strength[None] * toward
                          - self.damping[None] * (v - self.velocity[None]))
         return a

@@ -14,6 +14,7 @@ from .particles import Particles
 from .scene import initial_particles
 from .solids import Solids
 from .solvers import SOLVERS
+from .solvers.base import get_live, set_live
 
 
 class Simulation:
@@ -34,14 +35,24 @@ class Simulation:
         self.forcing = Forcing(self.dim)
         self.solver = SOLVERS[sim["solver"]](self.particles, self.grid, self.kernels, self.walls,
                                              self.forcing, config)
-        self.solver.live.update(self.walls.live)
         self.diagnostics = Diagnostics(self.particles, dom["lower"], dom["upper"],
                                        fluid["rest_density"], self.solver.mass)
-        # Every field exists now: write the runtime parameters and place the boundary particles.
-        for key in self.solver.live:
-            self.solver.set(key, config.get(key))
-        self.walls.prepare(self.solver)
+        # Writing a field launches a kernel, and Taichi then puts fields made afterwards into a new
+        # SNode tree. Fields of different trees read under a branch in a neighbour loop cost a pointer
+        # load per neighbour (measured 2-4x slower), so every field above is allocated before the
+        # first write, here.
+        self.live = {**self.solver.live, **self.walls.live}
+        for key in self.live:
+            self.set(key, config.get(key))
+        self.walls.prepare(self.solver)  # places the boundary particles (fields all exist now)
         self.reset()
+
+    def set(self, key: str, value):
+        """Change a `live` parameter (params.py) between steps."""
+        set_live(self.live[key], value)
+
+    def get(self, key: str):
+        return get_live(self.live[key])
 
     @property
     def n(self) -> int:
@@ -107,12 +118,42 @@ class Simulation:
             raise Diverged(self.step_count, self.time, stats["problem"])
         return stats
 
+    def field_bytes(self) -> int:
+        """Bytes of every Taichi field the scene holds (its device memory, renderers aside)."""
+        import taichi as ti
+
+        seen, total = set(), 0
+        for part in (self.particles, self.grid, self.grid.scan, self.solver, self.walls, self.forcing,
+                     self.diagnostics):
+            values = list(vars(part).values())
+            values += [f for v in values if isinstance(v, (list, tuple)) for f in _flatten(v)]
+            for value in values:
+                if isinstance(value, ti.Field) and id(value) not in seen:
+                    seen.add(id(value))
+                    cells = int(np.prod(value.shape)) if value.shape else 1
+                    total += cells * getattr(value, "n", 1) * getattr(value, "m", 1) * _dtype_bytes(value.dtype)
+        return total
+
     def state(self) -> dict:
         """Host arrays in particle-id order, plus the time and step (the NPZ layout of CONTRACT.md)."""
         out = self.particles.state()
         out["time"] = np.float64(self.time)
         out["step"] = np.int64(self.step_count)
         return out
+
+
+def _flatten(items):
+    for item in items:
+        if isinstance(item, (list, tuple)):
+            yield from _flatten(item)
+        else:
+            yield item
+
+
+def _dtype_bytes(dtype) -> int:
+    import taichi as ti
+
+    return 8 if dtype in (ti.f64, ti.i64, ti.u64) else 2 if dtype in (ti.f16, ti.i16, ti.u16) else 4
 
 
 def wall_margin(domain: dict, spacing: float) -> float:

@@ -2,8 +2,8 @@
 `boundary.method = "particles"`) the boundary particles that sample both.
 
 Solvers hold this as `walls`: `apply(x, v)` is the hard wall every solver applies to the positions it
-integrates (obstacles first, then the container, so nothing ends outside the box), and `particles` is
-the BoundaryParticles set, or None with `boundary.method = "reflect"`; a solver adds the boundary's
+integrates (nothing ends inside an obstacle or outside the box), and `particles` is the
+BoundaryParticles set, or None with `boundary.method = "reflect"`; a solver adds the boundary's
 share to its sums under `ti.static(self.walls.has_particles)`.
 """
 import taichi as ti
@@ -17,14 +17,14 @@ from .obstacles import Obstacles
 class Solids:
     def __init__(self, config: dict, margin: float):
         dom, bnd = config["domain"], config["boundary"]
-        self.container = ReflectWalls(dom["lower"], dom["upper"], margin, bnd["restitution"])
+        self.container = ReflectWalls(dom["lower"], dom["upper"], margin)
         self.restitution = self.container.restitution
         self.obstacles = Obstacles(config["obstacle"], dom, margin, self.restitution)
         self.friction = ti.field(ti.f32, ())
         self.has_particles = bnd["method"] == "particles"
         self.particles = BoundaryParticles(config) if self.has_particles else None
         # Runtime parameters, by config key (the window's sliders).
-        self.live = {"boundary.restitution": self.restitution}
+        self.live = dict(self.container.live)
         if self.has_particles:
             self.live["boundary.friction"] = self.friction
 
@@ -37,5 +37,8 @@ class Solids:
     @ti.func
     def apply(self, x, v):
         if ti.static(len(self.obstacles.shapes) > 0):
+            # The container first: a particle pushed up from below the floor must not land inside a
+            # box standing on it. Then the obstacles, and the container again, for a sphere near a wall.
+            x, v = self.container.apply(x, v)
             x, v = self.obstacles.apply(x, v)
         return self.container.apply(x, v)

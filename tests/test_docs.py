@@ -11,4 +11,4 @@ def test_readme_config_table_is_current():
     begin, end = "<!-- params:begin -->\n", "<!-- params:end -->"
     assert begin in text and end in text
     table = text.split(begin, 1)[1].split(end, 1)[0].strip()
-    assert table == markdown_table().strip(), "README is stale: run `python -m taichi_sph.params`"
+    assert table == markdown_table().strip(), "README is stale: paste the output of `python -m taichi_sph.params` between the params markers"

@@ -62,7 +62,10 @@ def test_new_particles_leave_the_nozzle_with_ids_after_the_last(emitting):
     points = nozzle(NOZZLE["position"], NOZZLE["direction"], NOZZLE["size"], SPACING)
     assert np.linalg.norm(points - newest, axis=1).min() < 0.01  # within a step's travel of its point
     assert np.all(x[:, 1] < 0.3 + 1e-4)  # and all went down the jet
-    np.testing.assert_allclose(v[-1], [0.0, -1.0], atol=0.05)
+    # At the jet's speed, along its direction (the solver's first corrections may turn it a little).
+    speed = np.linalg.norm(v[-1])
+    assert speed == pytest.approx(1.0, rel=0.1)
+    assert v[-1] @ np.array([0.0, -1.0]) / speed > 0.99
 
 
 def test_capacity_caps_an_emitter_and_the_window_can_switch_it():

@@ -62,7 +62,8 @@ def test_a_step_above_the_bound_is_refused(solver, tmp_path, capsys):
     path = write(tmp_path, solver)
     assert main(["check", path, "--set", "simulation.dt=0.05"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith(f"error: {path}: simulation.dt: ") and solver in err and "\n" not in err
+    # The value came from --set, so that is where the error points (as for muller03).
+    assert err.startswith("error: --set: simulation.dt: ") and solver in err and "\n" not in err
 
 
 def test_check_shows_only_the_running_solvers_section(tmp_path, capsys):
