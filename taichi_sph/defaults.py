@@ -67,12 +67,21 @@ def derive_viscosity(config: dict) -> float:
                      / (2 * (dim + 2)))
 
 
-def viscous_limit(config: dict) -> float:
-    """dt ≤ 0.125 h² ρ0 / μ: explicit viscosity diffuses no further than a fraction of h per step."""
+# Explicit viscosity is stable for dt ≤ factor · h² ρ0 / μ; the factor depends on the discrete operator.
+# muller03's viscosity-kernel Laplacian: 0.125, the classical diffusion bound. dfsph's Monaghan-style
+# 2(d+2)ν Σ (v_ij·x_ij)/(r² + 0.01h²) ∇W is stiffer: in the 2D tank at D/20 with μ = 277 Pa·s it is stable
+# at 0.028 h² ρ0/μ (1.0 ms) and bounces at 0.042 (1.5 ms); 0.02 keeps a margin.
+VISCOUS_LIMIT = {"muller03": 0.125, "dfsph": 0.02}
+
+
+def viscous_limit(config: dict) -> tuple[float, str]:
+    """The explicit-viscosity step bound of the config's solver, and how it was computed."""
     fluid = config["fluid"]
     if fluid["viscosity"] <= 0:
-        return math.inf
-    return 0.125 * fluid["smoothing_radius"] ** 2 * fluid["rest_density"] / fluid["viscosity"]
+        return math.inf, ""
+    factor = VISCOUS_LIMIT[config["simulation"]["solver"]]
+    limit = factor * fluid["smoothing_radius"] ** 2 * fluid["rest_density"] / fluid["viscosity"]
+    return limit, f"{factor:g} h² ρ0/μ = {limit:.4g}, the viscous diffusion limit"
 
 
 def derive_muller03(config: dict, missing: set) -> None:
@@ -95,9 +104,9 @@ def muller03_stability_bound(config: dict) -> tuple[float, str]:
     v = reference_speed(config)
     cfl = h / (c + v)
     how = f"h/(√k + v_ref) = {h:.4g}/({c:.4g} + {v:.4g}), the CFL limit for the sound speed √k"
-    visc = viscous_limit(config)
+    visc, visc_how = viscous_limit(config)
     if visc < cfl:
-        return visc, f"0.125 h² ρ0/μ = {visc:.4g}, the viscous diffusion limit"
+        return visc, visc_how
     return cfl, how
 
 
@@ -156,9 +165,9 @@ def dfsph_stability_bound(config: dict) -> tuple[float, str]:
     bound = DFSPH_MAX_STEP * h / v
     how = f"{DFSPH_MAX_STEP:g} h/v_ref = {DFSPH_MAX_STEP:g} × {h:.4g}/{v:.4g}, where the density solve stops " \
           f"converging"
-    visc = viscous_limit(config)
+    visc, visc_how = viscous_limit(config)
     if visc < bound:
-        return visc, f"0.125 h² ρ0/μ = {visc:.4g}, the viscous diffusion limit"
+        return visc, visc_how
     return bound, how
 
 

@@ -72,6 +72,7 @@ def sample(sim, a: float, until_T: float) -> DamBreakRun:
     t, front, height = [], [], []
     start = time.perf_counter()
     sim.reset()
+    k = 0
     while True:
         x = sim.state()["x"]
         t.append(sim.time)
@@ -79,7 +80,8 @@ def sample(sim, a: float, until_T: float) -> DamBreakRun:
         height.append(measure.column_height(x, spacing, WALL_STRIP * a) / a)
         if experiment.front_time(sim.time, a, g) >= until_T:
             break
-        sim.advance(every)
+        k += 1
+        sim.advance_to(k * every * dt)  # by time: dfsph picks its own (shorter) steps
         try:
             sim.check()
         except Diverged as e:

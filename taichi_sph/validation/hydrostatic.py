@@ -1,9 +1,10 @@
 """The hydrostatic tank: fluid D deep at rest must carry p = ρ0·g·depth.
 
 A square tank of fluid (D by D, in a box 1.5 D tall) starts on the lattice at ρ0 and no pressure, so
-it first sinks and rings with sound waves. Viscosity does nothing to a fluid at rest, so the tank is
-settled with ten times the derived viscosity (the derived one is an artificial viscosity sized for
-flows, and barely damps the tank's acoustic mode), for SETTLE_TIME √(D/g). Then the pressure of
+it first sinks and rings with sound waves. Viscosity does nothing to a fluid at rest, so muller03's
+tank is settled with ten times the derived viscosity (the derived one is an artificial viscosity sized
+for flows, and barely damps its acoustic mode), for SETTLE_TIME √(D/g); the incompressible solvers
+have no such mode and settle with their own (dfsph: max speed 0.1% of √(gD) after the settling). Then the pressure of
 every particle, averaged over the last stretch, is compared with ρ0·g·depth, in layers h thick, away
 from the free surface and the floor (within 2h of either the kernel support is cut off).
 """
@@ -20,7 +21,7 @@ from . import measure
 
 DEPTH = 1.0  # metres; the problem scales with D like the dam break (derived defaults)
 SETTLE_TIME = 20.0  # in √(D/g)
-SETTLE_VISCOSITY_FACTOR = 10.0
+SETTLE_VISCOSITY_FACTOR = {"muller03": 10.0}  # per solver; 1 where not named
 SAMPLES = 400  # density error samples while settling (often enough not to alias its ringing)
 # The settled tank still rings faintly (its sound waves are barely damped): the profile is averaged
 # per particle over the last tenth of the settling, many periods of that ringing.
@@ -43,8 +44,8 @@ def settling_config(resolution: int, solver: str, boundary: str):
     raw = scene(resolution, solver, boundary)
     source = f"<hydrostatic tank: {solver}, {boundary}, D/{resolution}>"
     mu = resolve(raw, source)["fluid"].get("viscosity")
-    if mu:  # a solver without a viscosity key settles on its own damping
-        raw["fluid"]["viscosity"] = SETTLE_VISCOSITY_FACTOR * mu
+    if mu and solver in SETTLE_VISCOSITY_FACTOR:
+        raw["fluid"]["viscosity"] = SETTLE_VISCOSITY_FACTOR[solver] * mu
     return resolve(raw, source)
 
 
@@ -135,7 +136,7 @@ def run(resolution: int, solver: str, boundary: str) -> TankRun:
     every = max(1, round(SETTLE_TIME * unit / dt / SAMPLES))
     t, mean_err, max_err, x_sum, p_sum, averaged = [], [], [], 0.0, 0.0, 0
     for k in range(SAMPLES):
-        sim.advance(every)
+        sim.advance_to((k + 1) * every * dt)  # by time: dfsph picks its own (shorter) steps
         try:
             stats = sim.check()
         except Diverged as e:

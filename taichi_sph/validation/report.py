@@ -132,7 +132,8 @@ def markdown(cases, command: str, plots: list[str], note: str = "") -> str:
         scale_table(cases), "",
         "## Hydrostatic tank", "",
         f"Fluid D = {hydrostatic.DEPTH:g} m deep, settled for {hydrostatic.SETTLE_TIME:g} √(D/g) with "
-        f"{hydrostatic.SETTLE_VISCOSITY_FACTOR:g}× the derived viscosity (viscosity does nothing at rest), "
+        f"{hydrostatic.SETTLE_VISCOSITY_FACTOR['muller03']:g}× the derived viscosity for muller03, whose "
+        "sound waves it damps (viscosity does nothing at rest; the others settle as they are), "
         "then the pressure in layers h thick, more than 2h from the free surface and the floor, against "
         "ρ0·g·depth, and against what the solver's own discretisation predicts where that is not "
         "physical. Surface, speed and density errors are at the end of the settling.", "",
