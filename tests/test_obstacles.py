@@ -30,8 +30,9 @@ def dam_onto_obstacles(dim, solver, method):
 
 
 @pytest.mark.parametrize("dim,solver,method,steps", [
-    (2, "muller03", "reflect", 6000), (2, "muller03", "particles", 6000), (2, "pbf", "particles", 3000),
-    (2, "pbf", "reflect", 3000), (2, "dfsph", "particles", 2000), (3, "pbf", "particles", 1000)])
+    # Every solver and wall once (each run compiles its own kernels: 10-30 s here).
+    (2, "muller03", "reflect", 6000), (2, "muller03", "particles", 6000), (2, "pbf", "reflect", 3000),
+    (2, "dfsph", "particles", 2000), (3, "pbf", "particles", 1000)])
 def test_no_particle_enters_an_obstacle_or_leaves_the_box(dim, solver, method, steps):
     # A dam break onto a box standing on the floor and a sphere (a disc in 2D), for thousands of steps.
     sim = simulation(dam_onto_obstacles(dim, solver, method))
@@ -134,14 +135,18 @@ def test_check_shows_each_obstacle_with_its_own_keys(tmp_path, capsys):
     assert "lower" not in block and "upper" not in block
 
 
-def test_the_renderer_draws_obstacles():
-    try:
-        from taichi_sph.render.offscreen import OffscreenRenderer
-        raw = dam_onto_obstacles(2, "pbf", "reflect")
-        sim = simulation(raw)
-        renderer = OffscreenRenderer(sim, 400, 240, "speed")
-    except Exception as e:  # no Vulkan here
-        skip_or_fail(f"GGUI offscreen rendering is not available: {e}")
+@pytest.mark.parametrize("kind", ["ggui", "software"])
+def test_the_renderer_draws_obstacles(kind):
+    sim = simulation(dam_onto_obstacles(2, "pbf", "reflect"))
+    if kind == "ggui":
+        try:
+            from taichi_sph.render.offscreen import OffscreenRenderer
+            renderer = OffscreenRenderer(sim, 400, 240, "speed")
+        except Exception as e:  # no Vulkan here
+            skip_or_fail(f"GGUI offscreen rendering is not available: {e}")
+    else:
+        from taichi_sph.render.software import SoftwareRenderer
+        renderer = SoftwareRenderer(sim, 400, 240, "speed")
     from taichi_sph.render.obstacles import COLOR
 
     image = renderer.render().astype(float) / 255.0
@@ -154,3 +159,24 @@ def test_the_renderer_draws_obstacles():
     for p in (DISC["center"], [0.5, 0.06]):  # the disc's centre, the box's middle
         np.testing.assert_allclose(pixel(p), COLOR, atol=0.02)
     assert np.abs(pixel([0.9, 0.5]) - COLOR).max() > 0.1  # and not everywhere
+
+
+def test_the_software_renderer_draws_3d_obstacles_lit_and_depth_tested():
+    from taichi_sph.render.obstacles import COLOR
+    from taichi_sph.render.software import SoftwareRenderer
+
+    sim = simulation(dam_onto_obstacles(3, "pbf", "reflect"))
+    renderer = SoftwareRenderer(sim, 320, 240, "speed")
+    image = renderer.render().astype(float) / 255.0
+    mvp, _, _ = renderer._camera()
+    m = np.array(mvp.to_numpy(), float)
+    clip = m @ np.array(BALL_3D["center"] + [1.0])
+    col = int((0.5 + 0.5 * clip[0] / clip[3]) * 320)
+    row = int((0.5 - 0.5 * clip[1] / clip[3]) * 240)
+    shade = image[row, col] / np.array(COLOR)  # stone, lit: every channel scaled alike
+    assert shade.min() > 0.3 and shade.max() - shade.min() < 0.05, image[row, col]
+    # The fluid block stands in front of nothing solid: its middle is water-coloured, not stone.
+    clip = m @ np.array([0.075, 0.15, 0.25, 1.0])  # the block's face towards the camera
+    col, row = int((0.5 + 0.5 * clip[0] / clip[3]) * 320), int((0.5 - 0.5 * clip[1] / clip[3]) * 240)
+    shade = image[row, col] / np.array(COLOR)
+    assert shade.max() - shade.min() > 0.1, image[row, col]

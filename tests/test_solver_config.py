@@ -103,12 +103,12 @@ def test_dfsph_run_writes_its_iterations_and_keeps_frame_times(tmp_path):
 
 def test_dfsph_steps_follow_the_cfl_condition():
     # A block flying at 3 m/s in zero gravity: no acceleration, so each step is exactly the time it
-    # takes to cover cfl · Δx at 3 m/s, below simulation.dt (3 ms); at rest, simulation.dt itself.
+    # takes to cover cfl · Δx at 3 m/s, below simulation.dt (2 ms); at rest, simulation.dt itself.
     from scenes import simulation
 
     raw = scene(2, [{"lower": [0.1, 0.1], "upper": [0.2, 0.2], "velocity": [3.0, 0.0]}],
                 simulation__solver="dfsph", simulation__gravity=[0.0, 0.0], fluid__spacing=0.01,
-                domain__upper=[1.0, 0.4], simulation__dt=0.003)
+                domain__upper=[1.0, 0.4], simulation__dt=0.002)
     sim = simulation(raw)
     sim.advance(3)
     assert sim.solver.stats()["dt"] == pytest.approx(0.4 * 0.01 / 3.0, rel=1e-3)
@@ -116,7 +116,7 @@ def test_dfsph_steps_follow_the_cfl_condition():
     sim.initial = (sim.initial[0], 0.0 * sim.initial[1])
     sim.reset()
     sim.advance(1)
-    assert sim.time == pytest.approx(0.003, rel=1e-6)
+    assert sim.time == pytest.approx(0.002, rel=1e-6)
 
 
 def test_an_emitter_adds_a_particles_column(tmp_path):

@@ -6,7 +6,9 @@ renderers give the same picture up to shading details:
   as in canvas.circles, which draws later vertices on top);
 - 3D: every particle is a shaded sphere impostor, depth-tested through an integer depth buffer
   (atomic_min on i32 works on every backend), the nearest one winning each pixel;
-- the container edges are drawn as lines, behind the fluid in 2D and depth-tested in 3D.
+- the container edges are drawn as lines, behind the fluid in 2D and depth-tested in 3D;
+- `[[obstacle]]` solids are GGUI's triangles (render/obstacles.py) rasterised: on top of the fluid
+  in 2D (as canvas.triangles draws them), depth-tested against it and lit from the camera in 3D.
 """
 import math
 
@@ -14,6 +16,7 @@ import numpy as np
 import taichi as ti
 
 from .ggui import BACKGROUND, BOX_COLOR, ParticleView
+from .obstacles import COLOR as SOLID_COLOR
 
 DEPTH_LEVELS = 1 << 30  # the depth buffer's resolution between the camera and the far plane
 EMPTY = 0x7FFFFFFF
@@ -47,6 +50,11 @@ class SoftwareRenderer:
         self.radius_px = view.radius * height if self.dim == 2 else 0.0
         self.reach = int(math.ceil(self.radius_px)) + 1  # 2D: the half-size of a disc's pixel square
         self.edges = view.box.shape[0] // 2
+        self.solids = view.obstacles  # the triangles GGUI draws
+        self.triangles = self.solids.count // 3
+        if self.triangles:
+            self.solid_depth = ti.field(ti.i32, (height, width))
+            self.solid_owner = ti.field(ti.i32, (height, width))
 
     def close(self):
         """Nothing to release (the fields live as long as Taichi does)."""
@@ -59,12 +67,19 @@ class SoftwareRenderer:
             self._splat_discs()
             self._compose(0.0)
             self._lines_2d()
+            if self.triangles:
+                self._solids_2d()
         else:
             mvp, far, focal = self._camera()
             self._project(mvp, focal)
             self._depth_pass(far)
             self._owner_pass(far)
             self._compose(1.0)
+            if self.triangles:
+                eye = self.view.camera.curr_position.to_numpy().tolist()
+                self._solid_depth_pass(mvp, far)
+                self._solid_owner_pass(mvp, far)
+                self._solid_compose(ti.Vector(eye))
             self._lines_3d(mvp, far)
         return np.clip(self.image.to_numpy() * 255.0 + 0.5, 0, 255).astype(np.uint8)
 
@@ -184,6 +199,87 @@ class SoftwareRenderer:
                     if 0 <= col < self.width and 0 <= row < self.height:
                         if self._quantize(p[2], far) < self.depth[row, col]:
                             self.image[row, col] = ti.Vector(BOX_COLOR)
+
+    # --- obstacles -----------------------------------------------------------------------------
+    @ti.func
+    def _covers(self, a, b, c, col, row):
+        """Barycentric weights of pixel (col, row)'s centre in the screen triangle a b c (all ≥ 0: inside)."""
+        p = ti.Vector([col + 0.5, row + 0.5])
+        area = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])
+        w = ti.Vector([-1.0, -1.0, -1.0])
+        if ti.abs(area) > 1e-12:
+            wb = ((p[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (p[1] - a[1])) / area
+            wc = ((b[0] - a[0]) * (p[1] - a[1]) - (p[0] - a[0]) * (b[1] - a[1])) / area
+            w = ti.Vector([1.0 - wb - wc, wb, wc])
+        return w
+
+    @ti.func
+    def _bounds(self, a, b, c):
+        lo = ti.min(ti.min(a, b), c)
+        hi = ti.max(ti.max(a, b), c)
+        return ti.max(ti.cast(ti.floor(lo[0]), ti.i32), 0), ti.min(ti.cast(ti.ceil(hi[0]), ti.i32), self.width - 1), \
+            ti.max(ti.cast(ti.floor(lo[1]), ti.i32), 0), ti.min(ti.cast(ti.ceil(hi[1]), ti.i32), self.height - 1)
+
+    @ti.kernel
+    def _solids_2d(self):
+        size = ti.Vector([self.width, self.height])
+        for t in range(self.triangles):
+            q = [self.solids.vertices[3 * t + k] * size for k in ti.static(range(3))]
+            a, b, c = [ti.Vector([p[0], self.height - p[1]]) for p in q]  # rows count down
+            c_lo, c_hi, r_lo, r_hi = self._bounds(a, b, c)
+            for col, row in ti.ndrange((c_lo, c_hi + 1), (r_lo, r_hi + 1)):
+                if self._covers(a, b, c, col, row).min() >= 0.0:
+                    self.image[row, col] = ti.Vector(SOLID_COLOR)
+
+    @ti.func
+    def _solid_fragment(self, mvp, t, col, row):
+        """The view depth of triangle t at pixel (col, row), or -1 where it does not cover it."""
+        s = [self._to_screen(mvp, self.solids.vertices[3 * t + k]) for k in ti.static(range(3))]
+        w = self._covers(ti.Vector([s[0][0], s[0][1]]), ti.Vector([s[1][0], s[1][1]]),
+                         ti.Vector([s[2][0], s[2][1]]), col, row)
+        d = -1.0
+        if w.min() >= 0.0 and s[0][2] > 0 and s[1][2] > 0 and s[2][2] > 0:
+            d = w[0] * s[0][2] + w[1] * s[1][2] + w[2] * s[2][2]
+        return d
+
+    @ti.func
+    def _solid_footprint(self, mvp, t):
+        s = [self._to_screen(mvp, self.solids.vertices[3 * t + k]) for k in ti.static(range(3))]
+        return self._bounds(ti.Vector([s[0][0], s[0][1]]), ti.Vector([s[1][0], s[1][1]]),
+                            ti.Vector([s[2][0], s[2][1]]))
+
+    @ti.kernel
+    def _solid_depth_pass(self, mvp: ti.types.matrix(4, 4, ti.f32), far: ti.f32):
+        for r, c in self.solid_depth:
+            self.solid_depth[r, c] = EMPTY
+            self.solid_owner[r, c] = -1
+        for t in range(self.triangles):
+            c_lo, c_hi, r_lo, r_hi = self._solid_footprint(mvp, t)
+            for col, row in ti.ndrange((c_lo, c_hi + 1), (r_lo, r_hi + 1)):
+                d = self._solid_fragment(mvp, t, col, row)
+                if d > 0:
+                    ti.atomic_min(self.solid_depth[row, col], self._quantize(d, far))
+
+    @ti.kernel
+    def _solid_owner_pass(self, mvp: ti.types.matrix(4, 4, ti.f32), far: ti.f32):
+        for t in range(self.triangles):
+            c_lo, c_hi, r_lo, r_hi = self._solid_footprint(mvp, t)
+            for col, row in ti.ndrange((c_lo, c_hi + 1), (r_lo, r_hi + 1)):
+                d = self._solid_fragment(mvp, t, col, row)
+                if d > 0 and self._quantize(d, far) == self.solid_depth[row, col]:
+                    ti.atomic_max(self.solid_owner[row, col], t)
+
+    @ti.kernel
+    def _solid_compose(self, eye: ti.types.vector(3, ti.f32)):
+        for row, col in self.image:
+            t = self.solid_owner[row, col]
+            if t >= 0 and self.solid_depth[row, col] < self.depth[row, col]:
+                v = [self.solids.vertices[3 * t + k] for k in ti.static(range(3))]
+                n = (self.solids.normals[3 * t] + self.solids.normals[3 * t + 1]
+                     + self.solids.normals[3 * t + 2]).normalized()
+                towards_eye = (eye - (v[0] + v[1] + v[2]) / 3.0).normalized()
+                light = AMBIENT + DIFFUSE * ti.abs(n.dot(towards_eye))  # two-sided, as GGUI's mesh
+                self.image[row, col] = ti.min(ti.Vector(SOLID_COLOR) * light, 1.0)
 
     # --- both ----------------------------------------------------------------------------------
     @ti.kernel

@@ -35,9 +35,10 @@ def _check(names, known, flag):
 
 
 def validate(out: str, solvers=None, boundaries=None, resolutions=RESOLUTIONS, until_T: float = UNTIL_T,
-             command: str = "taichi-sph validate", arch: str = "cpu", log=print) -> tuple[list, list]:
-    """Run every (solver, boundary) case and write report.md, results.json and the plots to `out`.
-    Returns the cases run and a line for each that the config refused."""
+             command: str = "taichi-sph validate", arch: str = "cpu", log=print,
+             pairs=None) -> tuple[list, list]:
+    """Run every (solver, boundary) case (or just `pairs` of them) and write report.md, results.json
+    and the plots to `out`. Returns the cases run and a line for each that the config refused."""
     from .. import runtime
 
     solvers = solvers or solver_names()
@@ -55,14 +56,13 @@ def validate(out: str, solvers=None, boundaries=None, resolutions=RESOLUTIONS, u
         raise UserError(f"cannot create the output folder: {e.strerror}", source=out) from None
     runtime.init(arch)  # after the checks: bad flags get their one error line and nothing else
     cases, not_run = [], []
-    for solver in solvers:
-        for boundary in boundaries:
-            log(f"{solver} ({boundary}):")
-            try:
-                cases.append(run_case(solver, boundary, resolutions, until_T, log=log))
-            except UserError as e:  # a combination that the config refuses: report it, run the rest
-                not_run.append(f"{solver} ({boundary}): {e}")
-                log(f"  not run: {e}")
+    for solver, boundary in pairs or [(s, b) for s in solvers for b in boundaries]:
+        log(f"{solver} ({boundary}):")
+        try:
+            cases.append(run_case(solver, boundary, resolutions, until_T, log=log))
+        except UserError as e:  # a combination that the config refuses: report it, run the rest
+            not_run.append(f"{solver} ({boundary}): {e}")
+            log(f"  not run: {e}")
     if cases:
         write(cases, out, command, log, not_run)
     return cases, not_run
