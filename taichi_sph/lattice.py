@@ -37,3 +37,17 @@ def lattice_mass(rest_density: float, spacing: float, dim: int, h: float, w) -> 
     """The mass that gives exactly ρ0 inside the lattice for the kernel w (solvers/base.py does the
     same for poly6)."""
     return rest_density / lattice_sum(dim, spacing, h, w)
+
+
+def pressure_gradient_factor(dim: int, spacing: float, h: float) -> float:
+    """κ of muller03: its symmetric pressure force −Σ V_j (p_i + p_j)/2 ∇W_ij is −κ∇p on the lattice.
+
+    The average (p_i + p_j)/2 halves the gradient of Σ V_j p_j ∇W_ij ≈ ∇p, and on the h = 2Δx
+    lattice the spiky gradient sum falls short by another 11% (2D) or 4% (3D): κ ≈ 0.44 (2D), 0.48
+    (3D). At rest κ∇p = ρ0 g, so muller03 carries ρ0·g·depth/κ (README, tests/test_physics.py)."""
+    xj = offsets(dim, spacing, h)
+    r = np.linalg.norm(xj, axis=1)
+    xj, r = xj[r > 0], r[r > 0]
+    grad = (coefficients(dim, h)["spiky_grad"] * (h - r) ** 2 / r)[:, None] * (-xj)  # ∇_i W(x_i − x_j)
+    p = xj[:, 0]  # a unit pressure gradient along x, p_i = 0 at x_i = 0
+    return float((spacing**dim * p / 2 * grad[:, 0]).sum())

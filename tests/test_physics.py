@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from taichi_sph.config import resolve
-from taichi_sph.kernels import coefficients
+from taichi_sph.lattice import pressure_gradient_factor
 
 from scenes import scene, simulation
 
@@ -91,19 +91,6 @@ def test_violent_splash_stays_in_the_box(dim, steps, solver):
     assert travelled > 0.3 * min(up), "the splash never happened"
 
 
-def gradient_factor(dim, spacing, h):
-    """κ: the seed's pressure force on a lattice is −κ ∇p (see test_hydrostatic_pressure)."""
-    reach = int(math.ceil(h / spacing))
-    offs = np.arange(-reach, reach + 1) * spacing
-    xj = np.stack(np.meshgrid(*[offs] * dim, indexing="ij"), -1).reshape(-1, dim)
-    r = np.linalg.norm(xj, axis=1)
-    keep = (r > 0) & (r < h)
-    xj, r = xj[keep], r[keep]
-    grad = (coefficients(dim, h)["spiky_grad"] * (h - r) ** 2 / r)[:, None] * (-xj)  # ∇_i W(x_i − x_j)
-    p = xj[:, 0]  # a unit pressure gradient along x, p_i = 0 at x_i = 0
-    return float((spacing**dim * (0.0 + p) / 2 * grad[:, 0]).sum())
-
-
 @pytest.mark.parametrize("dim,spacing,tank,settle", [(2, 0.01, 0.4, 2.0), (3, 0.0125, 0.2, 1.2)])
 def test_hydrostatic_pressure(dim, spacing, tank, settle):
     # A tank at rest: p must grow linearly with depth, with the slope the seed's method predicts.
@@ -129,7 +116,7 @@ def test_hydrostatic_pressure(dim, spacing, tank, settle):
     y, p = state["x"][:, 1], state["pressure"]
     depth = y.max() - y
     interior = (depth > 2 * h) & (depth < depth.max() - 2 * h)  # away from surface and floor
-    kappa = gradient_factor(dim, spacing, h)
+    kappa = pressure_gradient_factor(dim, spacing, h)
     slope = float(np.sum(depth[interior] * p[interior]) / np.sum(depth[interior] ** 2))  # p = s·d
     assert kappa * slope == pytest.approx(rho0 * g, rel=0.06)
     # Linear, layer by layer (measured: every layer within 4%): single particles scatter by ~10%

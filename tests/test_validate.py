@@ -37,7 +37,7 @@ EXPECTED = {
         # Front, measured at a/20 (taichi-sph validate --quick): mean |ΔZ| 0.045, dZ/dT 1.17 vs 1.14
         # (+2.6%): the targets hold here. NOT at the finer spacings, which CI does not run: 0.102 at
         # a/40 and 0.175 at a/80, where the front runs ahead (README, Validation).
-        # Its pressure force is −κ∇p, κ = 0.443 at h = 2Δx (hydrostatic.pressure_gradient_factor):
+        # Its pressure force is −κ∇p, κ = 0.443 at h = 2Δx (lattice.pressure_gradient_factor):
         # at rest p = ρ0 g d/κ = 2.26 ρ0 g d, so the physical 2% cannot hold (README, "Notes on the
         # seed's method"). Checked instead: every layer within 8% of ρ0 g d/κ. Measured: 6.1% at
         # D/20 and 5.7% at D/40, the slope 0.3% and 3.2% above: κ is the ideal lattice's, and the

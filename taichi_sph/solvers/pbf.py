@@ -123,8 +123,8 @@ class PBF(Solver):
     # --- the step ------------------------------------------------------------------------------
     @ti.kernel
     def _predict(self):
-        dt, g = self.dt[None], self.gravity[None]
         for i in range(self.particles.n[None]):
+            dt, g = self.dt[None], self.gravity[None]
             x, v = self.particles.x[i], self.particles.v[i]
             v += dt * (g + self.forcing.acceleration(x, v))
             x = x + dt * v
@@ -137,11 +137,11 @@ class PBF(Solver):
 
     @ti.kernel
     def _project(self):
-        eps = self.relaxation[None] * self.S0
-        cohesion = self.cohesion[None]
         # Clamping λ, not Δp, keeps the corrections antisymmetric (the docstring).
         lam_max = MAX_CORRECTION * self.kernels.h / ti.sqrt(self.S0)
         for i in range(self.particles.n[None]):
+            # Parameters are read inside the parallel loops (muller03.py says why).
+            eps, cohesion = self.relaxation[None] * self.S0, self.cohesion[None]
             acc = ti.Vector.zero(ti.f32, 2 + self.dim)
             self.grid.for_each_neighbor(i, self.particles.x[i], self._constraint_task, acc)
             rho = acc[0]
@@ -199,8 +199,8 @@ class PBF(Solver):
 
     @ti.kernel
     def _finish(self):
-        dt = self.dt[None]
         for i in range(self.particles.n[None]):
+            dt = self.dt[None]
             self.particles.v[i] += self.disp[i] / dt
             self.particles.pressure[i] = -self.rest_density * self.lam_sum[i] / (dt * dt)
         for i in range(self.particles.n[None]):
@@ -220,7 +220,8 @@ class PBF(Solver):
             eta = ti.Vector.zero(ti.f32, self.dim)
             self.grid.for_each_neighbor(i, self.particles.x[i], self._eta_task, eta)
             n = eta / (eta.norm() + 1e-20)
-            self.particles.v[i] = self.v_new[i] + dt * self.vorticity[None] * confinement(n, self.omega[i])
+            eps = self.dt[None] * self.vorticity[None]
+            self.particles.v[i] = self.v_new[i] + eps * confinement(n, self.omega[i])
 
     def step(self):
         iterations = int(self.iterations[None])

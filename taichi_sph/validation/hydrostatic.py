@@ -16,7 +16,7 @@ import numpy as np
 
 from ..config import resolve
 from ..errors import Diverged
-from ..kernels import coefficients
+from .. import lattice
 from . import measure
 
 DEPTH = 1.0  # metres; the problem scales with D like the dam break (derived defaults)
@@ -49,29 +49,12 @@ def settling_config(resolution: int, solver: str, boundary: str):
     return resolve(raw, source)
 
 
-def pressure_gradient_factor(dim: int, spacing: float, h: float) -> float:
-    """κ of muller03: its symmetric pressure force −Σ V_j (p_i + p_j)/2 ∇W_ij is −κ∇p on a lattice.
-
-    The average (p_i + p_j)/2 halves the gradient of Σ V_j p_j ∇W_ij ≈ ∇p, and on the h = 2Δx
-    lattice the spiky gradient sum falls short by another 11% (2D) or 4% (3D): κ ≈ 0.44 (2D). At rest
-    κ∇p = ρ0 g, so muller03 carries ρ0·g·depth/κ (README, tests/test_physics.py)."""
-    reach = int(math.ceil(h / spacing))
-    offs = np.arange(-reach, reach + 1) * spacing
-    xj = np.stack(np.meshgrid(*[offs] * dim, indexing="ij"), -1).reshape(-1, dim)
-    r = np.linalg.norm(xj, axis=1)
-    keep = (r > 0) & (r < h)
-    xj, r = xj[keep], r[keep]
-    grad = (coefficients(dim, h)["spiky_grad"] * (h - r) ** 2 / r)[:, None] * (-xj)  # ∇_i W(x_i − x_j)
-    p = xj[:, 0]  # a unit pressure gradient along x, p_i = 0 at x_i = 0
-    return float((spacing**dim * p / 2 * grad[:, 0]).sum())
-
-
 # What each solver's pressure is expected to be at rest, as a multiple of ρ0·g·depth, when it is not
 # the physical 1 (drawn in the plot beside the physical line).
 def predicted_ratio(cfg) -> float | None:
     if cfg["simulation"]["solver"] == "muller03":
         fluid = cfg["fluid"]
-        return 1.0 / pressure_gradient_factor(cfg.dim, fluid["spacing"], fluid["smoothing_radius"])
+        return 1.0 / lattice.pressure_gradient_factor(cfg.dim, fluid["spacing"], fluid["smoothing_radius"])
     return None
 
 
