@@ -74,11 +74,21 @@ def test_capacity_caps_an_emitter_and_the_window_can_switch_it():
     sim.advance_to(0.05)
     first = sim.n - n0
     assert first == owed(sim.time) >= 14
-    sim.emitters.toggle(0)  # off: the window's switch
+    from taichi_sph.gui.controls import Requests, handle_keys
+    from taichi_sph.gui.replay import apply_frame
+
+    def press_e():  # the window's key, through the frame record its input log replays
+        req = Requests()
+        handle_keys(["e"], False, None, req)
+        apply_frame(sim, {"steps": 0, "emitters": req.emitters})
+
+    press_e()  # off
+    assert sim.emitters.enabled[0] == 0
     t_off = sim.time
     sim.advance_to(0.2)
     assert sim.n - n0 == first
-    sim.emitters.enabled[0] = 1  # on again: it owes only for the time it was on
+    press_e()  # on again: it owes only for the time it was on
+    assert sim.emitters.enabled[0] == 1
     t_on = sim.time
     sim.advance_to(0.25)
     assert sim.n - n0 == owed(t_off + sim.time - t_on) >= 29

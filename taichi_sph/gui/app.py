@@ -191,7 +191,8 @@ class App:
         mouse = self.pointer.update(window, self.panel, steps, dt, pressed)
 
         record = {"steps": steps}
-        for name, value in (("keys", keys), ("set", req.set), ("reset", req.reset), ("mouse", mouse),
+        for name, value in (("keys", keys), ("set", req.set), ("reset", req.reset),
+                            ("emitters", req.emitters and self.sim.emitters.count > 0), ("mouse", mouse),
                             ("view", self._view_changes())):
             if value:
                 record[name] = value

@@ -24,6 +24,7 @@ HELP = (
     "Up/Down: mouse radius (Shift: strength)",
     "Space: pause    Right: one step",
     "R: reset   C: colour   V: record video",
+    "E: emitters on/off (scenes with [[emitter]])",
     "H: hide this panel    Esc: quit",
 )
 HELP_3D = ("Middle or Shift+left drag: orbit", "Shift+right drag: zoom")
@@ -39,6 +40,7 @@ class Requests:
     next_color: bool = False
     record: bool = False  # toggle
     panel: bool = False  # toggle
+    emitters: bool = False  # toggle every [[emitter]]
     quit: bool = False
     scene: str | None = None
     set: dict = field(default_factory=dict)  # live parameter changes, by config key
@@ -58,6 +60,8 @@ def handle_keys(keys: list[str], shift: bool, pointer, req: Requests):
             req.record = True
         elif key == "h":
             req.panel = True
+        elif key == "e":
+            req.emitters = True
         elif key == "Escape":
             req.quit = True
         elif key in ("Up", "Down"):
@@ -129,6 +133,9 @@ class Panel:
             req.reset |= g.button("Reset  (R)")
             req.next_color |= g.button(f"Colour: {app.color_by}  (C)")
             req.record |= g.button("Stop recording  (V)" if app.recorder.active else "Record video  (V)")
+            if app.sim.emitters.count:
+                on = app.sim.emitters.enabled[0]
+                req.emitters |= g.button("Emitters off  (E)" if on else "Emitters on  (E)")
 
             pacer = app.pacer
             auto = g.checkbox("auto steps/frame", pacer.auto)

@@ -33,11 +33,15 @@ def scene_fingerprint(cfg) -> dict:
 
 # --- applying a frame (live and replayed alike) ---------------------------------------------------
 def apply_frame(sim, frame: dict):
-    """Parameter changes, then a reset, then the frame's steps under the mouse force (if any)."""
+    """Parameter changes, then a reset, the emitters switched, then the frame's steps under the mouse
+    force (if any)."""
     for key, value in frame.get("set", {}).items():
         sim.set(key, value)
     if frame.get("reset"):
         sim.reset()
+    if frame.get("emitters"):
+        for k in range(sim.emitters.count):
+            sim.emitters.toggle(k)
     steps, mouse, forcing = frame["steps"], frame.get("mouse"), sim.forcing
     if mouse is None:
         forcing.set(False)
