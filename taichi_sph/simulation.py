@@ -123,8 +123,12 @@ class Simulation:
         import taichi as ti
 
         seen, total = set(), 0
-        for part in (self.particles, self.grid, self.grid.scan, self.solver, self.walls, self.forcing,
-                     self.diagnostics):
+        parts = [self.particles, self.grid, self.grid.scan, self.solver, self.walls, self.walls.container,
+                 self.forcing, self.diagnostics, self.emitters]
+        if self.walls.particles is not None:
+            bp = self.walls.particles
+            parts += [bp, bp.particles, bp.grid, bp.grid.scan]
+        for part in parts:
             values = list(vars(part).values())
             values += [f for v in values if isinstance(v, (list, tuple)) for f in _flatten(v)]
             for value in values:

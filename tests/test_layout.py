@@ -19,3 +19,15 @@ def test_hot_fields_share_one_snode_tree(dim):
            solver.gravity, solver.acc, solver.inv_density, solver.stiffness, solver.viscosity,
            sim.walls.restitution, sim.forcing.active]
     assert {tree(f) for f in hot} == {tree(ps.x)}
+
+
+def test_field_bytes_count_every_field_of_the_scene():
+    # The memory the bench reports: at least x, v (dim floats), id, density, pressure per particle,
+    # and with boundary particles at least their positions and volumes on top.
+    raw = scene(2, [{"lower": [0.0, 0.0], "upper": [0.2, 0.2]}], fluid__spacing=0.02)
+    plain = simulation(raw)
+    assert plain.field_bytes() >= plain.particles.capacity * (2 * 2 * 4 + 3 * 4)
+    raw["boundary"] = {"method": "particles"}
+    walled = simulation(raw)
+    extra = walled.field_bytes() - plain.field_bytes()
+    assert extra >= walled.walls.particles.count * (2 * 4 + 4)
