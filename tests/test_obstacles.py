@@ -30,9 +30,9 @@ def dam_onto_obstacles(dim, solver, method):
 
 
 @pytest.mark.parametrize("dim,solver,method,steps", [
-    # Every solver and wall once (each run compiles its own kernels: 10-30 s here).
-    (2, "muller03", "reflect", 6000), (2, "muller03", "particles", 6000), (2, "pbf", "reflect", 3000),
-    (2, "dfsph", "particles", 2000), (3, "pbf", "particles", 1000)])
+    # Both walls and both dimensions (each run compiles its own kernels: 10-30 s here; every solver
+    # applies the same Solids.apply to the positions it integrates).
+    (2, "muller03", "reflect", 6000), (2, "pbf", "reflect", 3000), (3, "pbf", "particles", 1000)])
 def test_no_particle_enters_an_obstacle_or_leaves_the_box(dim, solver, method, steps):
     # A dam break onto a box standing on the floor and a sphere (a disc in 2D), for thousands of steps.
     sim = simulation(dam_onto_obstacles(dim, solver, method))

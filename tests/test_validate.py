@@ -160,12 +160,30 @@ def test_derived_defaults_are_free_of_the_length_scale(solver, boundary):
 SCALE_BOUNDS = {"mean_dz": 0.5, "max_dz": 2.0, "mean_dh": 2.0}
 
 
+# pbf and dfsph snap their step to a whole number per 1/60 s, so at a = 1 m they run a step 10% off
+# the dimensionless one of a = 0.057 m: not quite the same problem. Measured: pbf mean |ΔZ| 0.021 and
+# 0.032 in two runs (max 0.064-0.079), dfsph 0.001-0.007.
+SCALE_BOUNDS_SNAPPED = {"mean_dz": 1.0, "max_dz": 3.0, "mean_dh": 2.0}
+
+
 @pytest.mark.parametrize("solver,boundary", CASES)
 def test_results_do_not_depend_on_the_length_scale(cases, solver, boundary):
     s = case_of(cases, solver, boundary).scale
     assert s.small.a != s.large.a and s.small.resolution == s.large.resolution
-    for key, spacings in SCALE_BOUNDS.items():
+    bounds = SCALE_BOUNDS if solver == "muller03" else SCALE_BOUNDS_SNAPPED
+    for key, spacings in bounds.items():
         assert getattr(s, key) <= spacings / RESOLUTION, (key, s)
+
+
+@pytest.mark.parametrize("solver,boundary", [c for c in CASES if c[0] != "muller03"])
+def test_incompressible_solvers_keep_the_tank_at_rest_density(cases, solver, boundary):
+    # Issue 6: in a resting tank pbf and dfsph keep the mean density error (CONTRACT.md's compression)
+    # under 1% and the max under 3%, here over the second half of the settling, with nothing thrown.
+    tank = case_of(cases, solver, boundary).tank
+    late = tank.t >= 0.5 * tank.t[-1]
+    assert tank.mean_density_error[late].max() < 0.01
+    assert tank.max_density_error[late].max() < 0.03
+    assert tank.settled_speed < 0.05
 
 
 def test_the_scale_check_sees_a_scale_that_leaks_in(cases):
@@ -278,3 +296,14 @@ def test_front_error_is_measured_on_the_window(cases):
     manual = np.mean([abs(np.interp(t, run.T, run.Z) - z) for t, z in zip(data.T[keep], data.Z[keep])])
     assert errors.mean_abs_dz == pytest.approx(manual)
     assert math.isfinite(errors.shift) and abs(errors.shift) <= 0.5
+
+
+@pytest.mark.parametrize("solver,boundary", [("dfsph", "particles")])  # pbf's pressure is a by-product
+def test_pressure_next_to_the_floor_is_hydrostatic_with_boundary_particles(cases, solver, boundary):
+    # Issue 6: with boundary particles the pressure next to the wall is within 5% of ρ0·g·depth
+    # (measured 2.3% at D/20). The bottom row of particles, time-averaged over the last tenth.
+    tank = case_of(cases, solver, boundary).tank
+    y = tank.surface * hydrostatic.DEPTH - tank.depth
+    floor = y < hydrostatic.DEPTH / RESOLUTION
+    assert floor.sum() >= RESOLUTION - 2
+    assert tank.pressure[floor].mean() == pytest.approx(tank.reference * tank.depth[floor].mean(), rel=0.05)
