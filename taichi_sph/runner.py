@@ -193,7 +193,8 @@ def run(cfg, out: str, arch: str, quiet: bool = False, source=None) -> int:
             status, message = "failed", f"{type(e).__name__}: {e}"
             raise
         finally:
-            progress.close(_done(sim) if source is None else sim.step_count, _progress_text(sim, cfg), work_unit="particle-steps")
+            done = _done(sim) if source is None else sim.step_count
+            progress.close(done, _progress_text(sim, cfg), work_unit="particle-steps")
             outputs.close()
             wall = time.perf_counter() - started
             files.write_npz(os.path.join(out, "final_state.npz"), sim.state())
