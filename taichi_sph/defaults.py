@@ -178,6 +178,8 @@ def derive_dfsph(config: dict, missing: set) -> None:
     if "simulation.dt" in missing:
         cfl_step = config["dfsph"]["cfl"] * fluid["spacing"] / reference_speed(config)
         sim["dt"] = frame_substep(min(cfl_step, dfsph_stability_bound(config)[0]))
+
+
 # The mouse force (forcing.py) scales with the scene like everything else: a reach proportional to the
 # container, an acceleration proportional to gravity, and a damping rate that lets the grabbed fluid
 # follow the cursor at up to v_ref (terminal relative speed = strength / damping).

@@ -91,13 +91,6 @@ class Simulation:
             dt = float(self.solver.dt[None])
         self.solver.time_left = math.inf
 
-    def advance_until(self, step: int, time: float):
-        """To step `step` of a fixed-step run, or to `time` when the solver picks its own steps."""
-        if self.solver.adaptive:
-            self.advance_to(time)
-        else:
-            self.advance(step - self.step_count)
-
     @property
     def stats_columns(self) -> list[str]:
         """Columns beyond CONTRACT.md's that this scene's stats() adds (the solver's, and the live

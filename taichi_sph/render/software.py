@@ -232,21 +232,27 @@ class SoftwareRenderer:
                     self.image[row, col] = ti.Vector(SOLID_COLOR)
 
     @ti.func
-    def _solid_fragment(self, mvp, t, col, row):
-        """The view depth of triangle t at pixel (col, row), or -1 where it does not cover it."""
+    def _screen_triangle(self, mvp, t):
+        """Triangle t projected once: a row per corner of (column, row, view depth)."""
         s = [self._to_screen(mvp, self.solids.vertices[3 * t + k]) for k in ti.static(range(3))]
-        w = self._covers(ti.Vector([s[0][0], s[0][1]]), ti.Vector([s[1][0], s[1][1]]),
-                         ti.Vector([s[2][0], s[2][1]]), col, row)
-        d = -1.0
-        if w.min() >= 0.0 and s[0][2] > 0 and s[1][2] > 0 and s[2][2] > 0:
-            d = w[0] * s[0][2] + w[1] * s[1][2] + w[2] * s[2][2]
-        return d
+        return ti.Matrix.rows(s)
 
     @ti.func
-    def _solid_footprint(self, mvp, t):
-        s = [self._to_screen(mvp, self.solids.vertices[3 * t + k]) for k in ti.static(range(3))]
-        return self._bounds(ti.Vector([s[0][0], s[0][1]]), ti.Vector([s[1][0], s[1][1]]),
-                            ti.Vector([s[2][0], s[2][1]]))
+    def _corner(self, s, k: ti.template()):
+        return ti.Vector([s[k, 0], s[k, 1]])
+
+    @ti.func
+    def _solid_footprint(self, s):
+        return self._bounds(self._corner(s, 0), self._corner(s, 1), self._corner(s, 2))
+
+    @ti.func
+    def _solid_fragment(self, s, col, row):
+        """The view depth of screen triangle s at pixel (col, row), or -1 where it does not cover it."""
+        w = self._covers(self._corner(s, 0), self._corner(s, 1), self._corner(s, 2), col, row)
+        d = -1.0
+        if w.min() >= 0.0 and s[0, 2] > 0 and s[1, 2] > 0 and s[2, 2] > 0:
+            d = w[0] * s[0, 2] + w[1] * s[1, 2] + w[2] * s[2, 2]
+        return d
 
     @ti.kernel
     def _solid_depth_pass(self, mvp: ti.types.matrix(4, 4, ti.f32), far: ti.f32):
@@ -254,18 +260,20 @@ class SoftwareRenderer:
             self.solid_depth[r, c] = EMPTY
             self.solid_owner[r, c] = -1
         for t in range(self.triangles):
-            c_lo, c_hi, r_lo, r_hi = self._solid_footprint(mvp, t)
+            s = self._screen_triangle(mvp, t)
+            c_lo, c_hi, r_lo, r_hi = self._solid_footprint(s)
             for col, row in ti.ndrange((c_lo, c_hi + 1), (r_lo, r_hi + 1)):
-                d = self._solid_fragment(mvp, t, col, row)
+                d = self._solid_fragment(s, col, row)
                 if d > 0:
                     ti.atomic_min(self.solid_depth[row, col], self._quantize(d, far))
 
     @ti.kernel
     def _solid_owner_pass(self, mvp: ti.types.matrix(4, 4, ti.f32), far: ti.f32):
         for t in range(self.triangles):
-            c_lo, c_hi, r_lo, r_hi = self._solid_footprint(mvp, t)
+            s = self._screen_triangle(mvp, t)
+            c_lo, c_hi, r_lo, r_hi = self._solid_footprint(s)
             for col, row in ti.ndrange((c_lo, c_hi + 1), (r_lo, r_hi + 1)):
-                d = self._solid_fragment(mvp, t, col, row)
+                d = self._solid_fragment(s, col, row)
                 if d > 0 and self._quantize(d, far) == self.solid_depth[row, col]:
                     ti.atomic_max(self.solid_owner[row, col], t)
 
