@@ -232,17 +232,23 @@ def simulate(sim, outputs, progress, stop) -> dict:
 
 def simulate_adaptive(sim, outputs, progress, stop) -> dict:
     """The same for a solver that picks its own steps (dfsph): frame k when the time is k/fps, on which
-    the solver lands a step, and the end at simulation.duration."""
+    the solver lands a step, and the end at simulation.duration; or, for a run counted in steps
+    (simulation.steps given), at that step, with the frames up to the time it reached."""
     cfg = sim.config
     fps, duration = cfg["render"]["fps"], cfg["simulation"]["duration"]
+    last = cfg["simulation"]["steps"] if "simulation.duration" in cfg.derived else None
     stats = {}
     for frame in range(len(frame_steps(cfg))):
-        sim.advance_to(frame / fps)
+        t = frame / fps
+        sim.advance_to(t, last)
+        if t - sim.time > 1e-6 * cfg["simulation"]["dt"]:
+            break  # the steps ran out before this frame's time
         stats = _frame(sim, outputs, frame)
         _update(sim, progress)
         stop.check()
-    if sim.time < duration:
-        sim.advance_to(duration)
+    end = duration if last is None else math.inf
+    if sim.time < end and (last is None or sim.step_count < last):
+        sim.advance_to(end, last)
         stats = sim.check()
     return stats
 

@@ -77,15 +77,18 @@ class Simulation:
             if self.emitters.emit(self.time, dt):
                 self.solver.refresh()  # the new particles need densities (and a place in the grid)
 
-    def advance_to(self, t: float):
-        """Step until `time` is t. An adaptive solver is told how far t is (`time_left`), and lands its
-        last step on it (frames at exact times); a fixed-step solver takes the nearest whole number of
-        steps."""
+    def advance_to(self, t: float, last_step: int | None = None):
+        """Step until `time` is t, or until step `last_step` if that comes first. An adaptive solver is
+        told how far t is (`time_left`), and lands its last step on it (frames at exact times); a
+        fixed-step solver takes the nearest whole number of steps."""
         if not self.solver.adaptive:
-            self.advance(max(0, round((t - self.time) / float(self.solver.dt[None]))))
+            steps = round((t - self.time) / float(self.solver.dt[None]))
+            if last_step is not None:
+                steps = min(steps, last_step - self.step_count)
+            self.advance(max(0, steps))
             return
         dt = float(self.solver.dt[None])
-        while t - self.time > 1e-6 * dt:
+        while t - self.time > 1e-6 * dt and (last_step is None or self.step_count < last_step):
             self.solver.time_left = t - self.time  # the solver lands its steps on t
             self.advance(1)
             dt = float(self.solver.dt[None])

@@ -131,6 +131,20 @@ def test_an_emitter_adds_a_particles_column(tmp_path):
     assert counts[-1] - 100 == math.floor(200.0 * float(rows[-1]["time"]) + 1e-6)
 
 
+def test_a_dfsph_run_counted_in_steps_takes_exactly_those_steps(tmp_path):
+    # CONTRACT.md: simulation.steps counts steps. dfsph's steps are shorter than simulation.dt, so a
+    # run of N steps ends before N·dt: at step N, with the frames up to the time it reached.
+    import json
+
+    out = tmp_path / "out"
+    assert main(["run", write(tmp_path, "dfsph"), "--steps", "40", "--out", str(out), "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "ok" and summary["steps"] == 40
+    with open(out / "stats.csv") as f:
+        times = [float(r["time"]) for r in csv.DictReader(f)]
+    assert times[-1] <= summary["sim_time"] + 1e-9 and summary["frames"] == len(times)
+
+
 @pytest.mark.parametrize("solver", ["pbf", "dfsph"])
 def test_bench_runs_every_solver(solver, tmp_path, capsys):
     assert main(["bench", write(tmp_path, solver), "--steps", "5", "--warmup", "2", "--json"]) == 0
