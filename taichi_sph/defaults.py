@@ -180,6 +180,28 @@ def derive_dfsph(config: dict, missing: set) -> None:
         sim["dt"] = frame_substep(min(cfl_step, dfsph_stability_bound(config)[0]))
 
 
+# --- flip ------------------------------------------------------------------------------------------
+# FLIP's pressure is a global solve, so its step is bound by advection alone: how many cells a particle
+# may cross per step before the transfers and the once-a-step separation miss the flow. FLIP_CFL is the
+# derived step's CFL number (v_ref Δt / h, h being the cell). Measured on the 2D dam break (10k, APIC),
+# mean compression over 3 s / worst frame: CFL 0.7 (1/300 s) 0.24% / 0.39%, 1.6 (1/180 s) 0.59% /
+# 0.93%, 2.4 (1/120 s) 1.45% / 2.7%. FLIP_MAX_CFL is where it stops looking right (measured below).
+FLIP_CFL = 1.6
+FLIP_MAX_CFL = 4.0
+
+
+def flip_stability_bound(config: dict) -> tuple[float, str]:
+    h, v = config["fluid"]["smoothing_radius"], reference_speed(config)
+    bound = FLIP_MAX_CFL * h / v
+    return bound, f"{FLIP_MAX_CFL:g} h/v_ref = {FLIP_MAX_CFL:g} × {h:.4g}/{v:.4g}, a CFL number of {FLIP_MAX_CFL:g} cells"
+
+
+def derive_flip(config: dict, missing: set) -> None:
+    if "simulation.dt" in missing:
+        config["simulation"]["dt"] = frame_substep(FLIP_CFL * config["fluid"]["smoothing_radius"]
+                                                   / reference_speed(config))
+
+
 # The mouse force (forcing.py) scales with the scene like everything else: a reach proportional to the
 # container, an acceleration proportional to gravity, and a damping rate that lets the grabbed fluid
 # follow the cursor at up to v_ref (terminal relative speed = strength / damping).
@@ -201,9 +223,9 @@ def derive_interaction(config: dict, missing: set) -> None:
 
 
 # Per solver: the function that fills its scale-dependent defaults, and its stability bound.
-DERIVE = {"muller03": derive_muller03, "pbf": derive_pbf, "dfsph": derive_dfsph}
+DERIVE = {"muller03": derive_muller03, "pbf": derive_pbf, "dfsph": derive_dfsph, "flip": derive_flip}
 STABILITY_BOUND = {"muller03": muller03_stability_bound, "pbf": pbf_stability_bound,
-                   "dfsph": dfsph_stability_bound}
+                   "dfsph": dfsph_stability_bound, "flip": flip_stability_bound}
 
 
 def derive_emitters(config: dict, missing: set) -> None:

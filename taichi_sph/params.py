@@ -90,7 +90,7 @@ def _ones(dim: int) -> list:
 
 
 ARCHS = ("cpu", "gpu", "cuda", "vulkan", "metal")
-SOLVER_NAMES = ("muller03", "pbf", "dfsph")
+SOLVER_NAMES = ("muller03", "pbf", "dfsph", "flip")
 BOUNDARY_METHODS = ("reflect", "particles")
 OBSTACLE_SHAPES = ("box", "sphere")
 COLOR_FIELDS = ("speed", "density", "pressure", "none")
@@ -174,6 +174,23 @@ PARAMS: list[Param] = [
     P("dfsph.cfl", "float", 0.4,
       "CFL number: each step is as long as lets no particle move more than cfl · Δx (capped by "
       "simulation.dt)", lo=0.0, lo_open=True, hi=2.0, live=True, slider=(0.05, 1.0)),
+    # --- flip: FLIP/PIC on a staggered grid with a pressure projection (Zhu & Bridson 2005) ---------
+    P("flip.transfer", "choice", "apic",
+      "particle–grid transfer: `apic` (affine particle-in-cell, Jiang et al. 2015: keeps rotation, "
+      "adds no noise) or `flip` (FLIP blended with PIC by flip_ratio)", choices=("apic", "flip")),
+    P("flip.flip_ratio", "float", 0.9,
+      "`transfer = \"flip\"`: share of FLIP in the grid-to-particle transfer (the rest is PIC, which "
+      "damps noise and detail)",
+      lo=0.0, hi=1.0, live=True, slider=(0.0, 1.0)),
+    P("flip.pressure_iterations", "int", 48,
+      "red-black Gauss–Seidel sweeps of the pressure solve per step (warm-started from the last step)",
+      lo=1, hi=10000, live=True, slider=(8, 200)),
+    P("flip.drift", "float", 0.5,
+      "drift compensation: the fraction of a cell's compression (particles beyond the rest count) the "
+      "pressure solve pushes back per step", lo=0.0, hi=2.0, live=True, slider=(0.0, 1.0)),
+    P("flip.separation", "float", 1.0,
+      "strength of the particle separation (a compression-only PBF correction) each step: it keeps "
+      "particles evenly spread within cells", lo=0.0, hi=1.0, live=True, slider=(0.0, 1.0)),
     # --- [[block]] --------------------------------------------------------------------------
     P("block.lower", "vector", None, "lower corner of a box of fluid", "m", length="dim",
       required=True),
@@ -250,11 +267,11 @@ PARAMS: list[Param] = [
       "output frame)", lo=0),
 ]
 
-SECTIONS = ("simulation", "fluid", "domain", "boundary", "pbf", "dfsph", "render", "output", "interaction",
+SECTIONS = ("simulation", "fluid", "domain", "boundary", "pbf", "dfsph", "flip", "render", "output", "interaction",
             "debug")
 TABLE_ARRAYS = ("block", "obstacle", "emitter")  # [[block]] etc.: arrays of tables
 # Sections of one solver's own parameters: the resolved config shows only the running solver's.
-SOLVER_SECTIONS = ("pbf", "dfsph")
+SOLVER_SECTIONS = ("pbf", "dfsph", "flip")
 
 BY_KEY: dict[str, Param] = {p.key: p for p in PARAMS}
 

@@ -1,0 +1,404 @@
+"""`flip`: a particle–grid hybrid (FLIP/PIC, Zhu & Bridson 2005) with a pressure projection on a
+staggered (MAC) grid: the large-step solver that plays a scene in real time on a CPU.
+
+Why a grid: an SPH pressure solve is Jacobi iterations over particle neighbourhoods, and information
+crosses one or two particle layers per iteration, so a deep column needs tens of iterations per step
+(measured for pbf: 7% mean compression at 8 steps and 8 iterations per √(Δx/g)). The grid solves the
+Poisson equation for pressure over the whole fluid, warm-started from the previous step, on a few
+thousand cells instead of ten thousand particles with twenty neighbours each. The step is then bound
+by advection (CFL), not by sound or by the solver's reach.
+
+Per step (one code path for 2D and 3D):
+1. Particles: v += Δt (g + mouse); x += Δt v; the hard walls.
+2. Separation: one position-based density correction (Macklin & Müller 2013's λ, compression only)
+   on the SPH grid, which also gives every particle its SPH density (for the statistics, the
+   colours and the boundary particles). The grid's velocities cannot see how particles are spread
+   within a cell; without it they clump in lines and leave holes.
+3. Particle to grid: velocities to the faces (trilinear weights), particle count to the cells; a cell
+   is solid (outside the container, or its centre in an obstacle), fluid (holds a particle), or air.
+4. Projection: solve Σ_n (p_i − p_n)/Δ² = target_i − ∇·u* over the fluid cells (p = 0 in air, no
+   flux through solid faces) by red-black Gauss–Seidel with over-relaxation, warm-started from the
+   last step's pressure; then u = u* − ∇p. Here p stands for Δt p_phys / ρ0.
+5. Grid to particles: v = flip·(v + u − u*) + (1 − flip)·u at the particle (FLIP's update blended
+   with PIC's, which damps FLIP's noise), from the faces next to fluid only.
+
+Choices where the papers are silent (or differ):
+- Cells are h wide (h = 2Δx: 2^dim particles per cell at rest), stretched per axis so that a whole
+  number of cells spans the container and its walls lie on cell faces.
+- Drift compensation (as in Ten Minute Physics' FLIP): a cell holding more particles than at rest
+  gets the target divergence `drift` × compression / Δt, so that the grid pushes back the
+  compression that the solve's residual and the particle advection leave behind; the rest count is
+  that of the initial lattice, Π_a Δ_a/Δx.
+- The separation only pushes (compressed particles apart): a one-sided constraint, the pbf
+  `cohesion = 0` case; the grid keeps the fluid together.
+- Walls: free slip. A face between a fluid and a solid cell has zero velocity; faces inside solids do
+  not take part in the transfer back. With `boundary.method = "particles"` the boundary particles
+  add to the SPH density and push in the separation, as in pbf.
+- Pressure: p_phys = ρ0 p / Δt, read at the particle's cell (its hydrostatic profile is tested).
+- Viscosity: none beyond PIC's share (the fluid is water-like; `fluid.viscosity` is not read).
+"""
+import math
+
+import numpy as np
+import taichi as ti
+
+from ..obstacles import signed_distance
+from .base import Solver
+from .pbf import rest_gradient_sum
+
+AIR, FLUID, SOLID = 0, 1, 2
+SOR = 1.9  # over-relaxation of Gauss–Seidel; 1.9 converges a 70-cell column ~5x faster than 1.0
+SWEEPS_PER_LAUNCH = 8  # red-black sweeps unrolled in one kernel: fewer launches, bounded compile time
+SEPARATION_MAX = 0.05  # of h: how far the separation moves a particle per step, at most
+
+
+@ti.data_oriented
+class FLIP(Solver):
+    name = "flip"
+
+    def __init__(self, particles, grid, kernels, walls, forcing, config: dict):
+        super().__init__(particles, grid, kernels, walls, forcing, config)
+        dim, h, cap = self.dim, kernels.h, particles.capacity
+        dom, fluid = config["domain"], config["fluid"]
+        self.lower = [float(a) for a in dom["lower"]]
+        extent = [float(b) - float(a) for a, b in zip(dom["lower"], dom["upper"])]
+        self.res = [max(1, round(e / h)) for e in extent]
+        self.dx = [e / n for e, n in zip(extent, self.res)]
+        # Particles keep half a spacing from the container's walls, as the initial lattice does: one
+        # closer is moved only by the wall face's zero velocity, never away, and the walls collect them.
+        radius = 0.5 * float(fluid["spacing"])
+        self.keep_lo = [a + radius for a in self.lower]
+        self.keep_hi = [float(b) - radius for b in dom["upper"]]
+        self.rest_count = float(np.prod([d / float(fluid["spacing"]) for d in self.dx]))
+        self.config = config
+        self.apic = config["flip"]["transfer"] == "apic"
+        self.flip_ratio = ti.field(ti.f32, ())
+        self.iterations = ti.field(ti.i32, ())
+        self.drift = ti.field(ti.f32, ())
+        self.separation = ti.field(ti.f32, ())
+        self.live.update({"flip.flip_ratio": self.flip_ratio, "flip.pressure_iterations": self.iterations,
+                          "flip.drift": self.drift, "flip.separation": self.separation})
+        # Static stencil data, per face axis a (and a = -1: the cell centres).
+        self.unit = [[int(b == a) for b in range(dim)] for a in range(dim)]
+        self.shift = [[0.0 if b == a else 0.5 for b in range(dim)] for a in range(dim)] + [[0.5] * dim]
+        self.top = [[n - (b != a) for b, n in enumerate(self.res)] for a in range(dim)] + \
+            [[n - 1 for n in self.res]]
+        res = tuple(self.res)
+        # Cell fields with a border of one solid cell (the container's walls): a neighbour of a cell
+        # or face is always inside them, so no stencil needs a bounds test.
+        padded = dict(shape=tuple(n + 2 for n in self.res), offset=(-1,) * dim)
+        self.cell_type = ti.field(ti.i32, **padded)
+        self.solid = ti.field(ti.i32, **padded)  # static: the border and the obstacles
+        self.pressure = ti.field(ti.f32, **padded)  # 0 wherever not fluid
+        self.count = ti.field(ti.f32, res)  # particles per cell (trilinear)
+        self.rhs = ti.field(ti.f32, res)
+        self.diag = ti.field(ti.f32, res)  # Σ 1/Δ_a² over the cell's neighbours that are not solid
+        faces = [tuple(n + (a == b) for b, n in enumerate(self.res)) for a in range(dim)]
+        self.u = [ti.field(ti.f32, f) for f in faces]  # u[a]: velocity component a on the a-faces
+        self.u_old = [ti.field(ti.f32, f) for f in faces]
+        self.weight = [ti.field(ti.f32, f) for f in faces]
+        # Fluid cells by colour (red-black): compact lists, so a sweep visits only the fluid.
+        self.fluid_cells = ti.Vector.field(dim, ti.i32, (2, math.prod(self.res)))
+        self.fluid_count = ti.field(ti.i32, 2)
+        # The separation (a one-sided PBF step): λ and the boundary's share of ∇C_i.
+        self.S0 = rest_gradient_sum(dim, float(fluid["spacing"]), h, self.mass / self.rest_density)
+        self.lam = ti.field(ti.f32, cap)
+        self.dp = ti.Vector.field(dim, ti.f32, cap)
+        self.grad_b = ti.Vector.field(dim, ti.f32, cap)
+        # APIC: each particle's velocity gradient, one row c[a] = ∇u_a per component; it moves with
+        # the particle through the grid's reorder.
+        self.c = [ti.Vector.field(dim, ti.f32, cap) for _ in range(dim)] if self.apic else []
+        for row in self.c:
+            grid.carry(row)
+        self.serial_sweeps = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
+        self._solid_ready = False
+
+    # --- the static solid mask ------------------------------------------------------------------
+    def _init_solid(self):
+        """Cells whose centre lies in an obstacle are solid (a staircase of the surface); the container
+        is the grid's own boundary (faces on it carry no flux)."""
+        axes = [self.lower[a] + (np.arange(n) + 0.5) * self.dx[a] for a, n in enumerate(self.res)]
+        centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, self.dim)
+        inside = np.zeros(len(centres), bool)
+        for t in self.config["obstacle"]:
+            inside |= signed_distance(t, centres) < 0.0
+        solid = np.full([n + 2 for n in self.res], SOLID, np.int32)
+        solid[(slice(1, -1),) * self.dim] = inside.reshape(self.res) * SOLID
+        self.solid.from_numpy(solid)
+        self._solid_ready = True
+
+    # --- helpers --------------------------------------------------------------------------------
+
+    @ti.func
+    def cell_of(self, x):
+        c = ti.cast(ti.floor((x - ti.Vector(self.lower)) / ti.Vector(self.dx)), ti.i32)
+        return ti.max(ti.min(c, ti.Vector(self.res) - 1), 0)
+
+    @ti.func
+    def _face_stencil(self, x, a: ti.template()):
+        """The lower corner and the fractions of the 2^dim a-faces around x (trilinear)."""
+        s = (x - ti.Vector(self.lower)) / ti.Vector(self.dx) - ti.Vector(ti.static(self.shift[a]))
+        base = ti.max(ti.min(ti.cast(ti.floor(s), ti.i32), ti.Vector(ti.static(self.top[a])) - 1), 0)
+        return base, ti.min(ti.max(s - ti.cast(base, ti.f32), 0.0), 1.0)
+
+    @ti.func
+    def _corner_weight(self, frac, off: ti.template()):
+        w = 1.0
+        for b in ti.static(range(self.dim)):
+            w *= 1.0 - frac[b] + off[b] * (2.0 * frac[b] - 1.0)  # frac where off is 1, else 1 − frac
+        return w
+
+    @ti.func
+    def _corner_gradient(self, frac, off: ti.template()):
+        """∇ of _corner_weight with respect to the particle's position."""
+        g = ti.Vector.zero(ti.f32, self.dim)
+        for b in ti.static(range(self.dim)):
+            g[b] = (2.0 * off[b] - 1.0) / self.dx[b]
+            for c in ti.static(range(self.dim)):
+                if ti.static(c != b):
+                    g[b] *= 1.0 - frac[c] + off[c] * (2.0 * frac[c] - 1.0)
+        return g
+
+    @ti.func
+    def _keep_off(self, x):
+        return ti.min(ti.max(x, ti.Vector(self.keep_lo)), ti.Vector(self.keep_hi))
+
+    # --- 1. particles ---------------------------------------------------------------------------
+    @ti.func
+    def advect(self):
+        for i in range(self.particles.n[None]):
+            dt, g = self.dt[None], self.gravity[None]
+            x, v = self.particles.x[i], self.particles.v[i]
+            v += dt * (g + self.forcing.acceleration(x, v))
+            self.particles.x[i], self.particles.v[i] = self.walls.apply(self._keep_off(x + dt * v), v)
+
+    # --- 2. separation --------------------------------------------------------------------------
+    @ti.func
+    def _constraint_task(self, i, j, rij, r2, acc: ti.template()):
+        # acc: (ρ_i, Σ_j |∇_j C_i|², ∇_i C_i)
+        g = (self.mass / self.rest_density) * self.kernels.spiky_grad(rij, ti.sqrt(r2))
+        acc[0] += self.mass * self.kernels.poly6(r2)
+        acc[1] += g.dot(g)
+        for a in ti.static(range(self.dim)):
+            acc[2 + a] += g[a]
+
+    @ti.func
+    def _boundary_task(self, i, b, rib, r2, acc: ti.template()):
+        psi = self.walls.particles.psi[b]
+        g = (psi / self.rest_density) * self.kernels.spiky_grad(rib, ti.sqrt(r2))
+        acc[0] += psi * self.kernels.poly6(r2)
+        for a in ti.static(range(self.dim)):
+            acc[1 + a] += g[a]
+
+    @ti.func
+    def _correction_task(self, i, j, rij, r2, acc: ti.template()):
+        acc += (self.lam[i] + self.lam[j]) * (self.mass / self.rest_density) * \
+            self.kernels.spiky_grad(rij, ti.sqrt(r2))
+
+    @ti.func
+    def separate(self):
+        ps = self.particles
+        lam_max = SEPARATION_MAX * self.kernels.h / ti.sqrt(self.S0)
+        for i in range(ps.n[None]):
+            eps, strength = 0.01 * self.S0, self.separation[None]
+            acc = ti.Vector.zero(ti.f32, 2 + self.dim)
+            self.grid.for_each_neighbor(i, ps.x[i], self._constraint_task, acc)
+            rho = acc[0]
+            grad_i = ti.Vector([acc[2 + a] for a in ti.static(range(self.dim))])
+            if ti.static(self.walls.has_particles):
+                b = ti.Vector.zero(ti.f32, 1 + self.dim)
+                self.walls.particles.for_each_neighbor(i, ps.x[i], self._boundary_task, b)
+                gb = ti.Vector([b[1 + a] for a in ti.static(range(self.dim))])
+                rho += b[0]
+                grad_i += gb
+                self.grad_b[i] = gb
+            ps.density[i] = rho
+            c = ti.max(rho / self.rest_density - 1.0, 0.0)
+            self.lam[i] = ti.max(-strength * c / (grad_i.dot(grad_i) + acc[1] + eps), -lam_max)
+        for i in range(ps.n[None]):
+            dp = ti.Vector.zero(ti.f32, self.dim)
+            self.grid.for_each_neighbor(i, ps.x[i], self._correction_task, dp)
+            if ti.static(self.walls.has_particles):
+                dp += 2.0 * self.lam[i] * self.grad_b[i]
+            self.dp[i] = dp
+        for i in range(ps.n[None]):
+            ps.x[i], _ = self.walls.apply(self._keep_off(ps.x[i] + self.dp[i]), ps.v[i])
+
+    # --- 3. particles to grid -------------------------------------------------------------------
+    @ti.func
+    def particles_to_grid(self):
+        for a in ti.static(range(self.dim)):
+            for I in ti.grouped(self.u[a]):
+                self.u[a][I] = 0.0
+                self.weight[a][I] = 0.0
+        for I in ti.grouped(self.cell_type):
+            self.cell_type[I] = self.solid[I]
+        # Serial on a CPU too: there the adds need no atomics (measured 10x faster on 2 busy cores).
+        ti.loop_config(serialize=self.serial_sweeps)
+        for i in range(self.particles.n[None]):
+            x, v = self.particles.x[i], self.particles.v[i]
+            for a in ti.static(range(self.dim)):
+                base, frac = self._face_stencil(x, a)
+                for off in ti.static(ti.grouped(ti.ndrange(*([2] * self.dim)))):
+                    w = self._corner_weight(frac, off)
+                    u = v[a]
+                    if ti.static(self.apic):  # u_a at the face, extrapolated along ∇u_a
+                        u += self.c[a][i].dot((off - frac) * ti.Vector(self.dx))
+                    self.u[a][base + off] += w * u
+                    self.weight[a][base + off] += w
+            c = self.cell_of(x)
+            if self.cell_type[c] == AIR:
+                self.cell_type[c] = FLUID
+        for I in ti.grouped(self.count):
+            # Particles in the cell, for the drift compensation: the mean weight of its faces (each
+            # particle spreads a weight of 1 over each axis's faces, so the lattice has rest_count).
+            count = 0.0
+            for a in ti.static(range(self.dim)):
+                count += self.weight[a][I] + self.weight[a][I + ti.Vector(self.unit[a])]
+            self.count[I] = count / (2 * self.dim)
+        for a in ti.static(range(self.dim)):
+            for I in ti.grouped(self.u[a]):
+                w = self.weight[a][I]
+                u = self.u[a][I] / w if w > 0 else 0.0
+                self.u_old[a][I] = u
+                # No flux through a solid face (the container's faces and the obstacles').
+                if self.cell_type[I - ti.Vector(self.unit[a])] == SOLID or self.cell_type[I] == SOLID:
+                    u = 0.0
+                self.u[a][I] = u
+
+    # --- 4. projection --------------------------------------------------------------------------
+    @ti.func
+    def prepare_solve(self):
+        self.fluid_count[0] = 0
+        self.fluid_count[1] = 0
+        for I in ti.grouped(self.cell_type):
+            if self.cell_type[I] == FLUID:
+                div = 0.0
+                for a in ti.static(range(self.dim)):
+                    div += (self.u[a][I + ti.Vector(self.unit[a])] - self.u[a][I]) / self.dx[a]
+                compression = ti.max(self.count[I] / self.rest_count - 1.0, 0.0)
+                self.rhs[I] = self.drift[None] * compression / self.dt[None] - div
+                diag = 0.0
+                for a in ti.static(range(self.dim)):
+                    for s in ti.static((-1, 1)):
+                        if self.cell_type[I + s * ti.Vector(self.unit[a])] != SOLID:
+                            diag += 1.0 / (self.dx[a] * self.dx[a])
+                self.diag[I] = diag
+                colour = 0
+                for a in ti.static(range(self.dim)):
+                    colour += I[a]
+                k = ti.atomic_add(self.fluid_count[colour % 2], 1)
+                self.fluid_cells[colour % 2, k] = I
+            else:
+                self.pressure[I] = 0.0  # air, and warm starts of cells that emptied
+
+    @ti.func
+    def sweep(self, colour: ti.template()):
+        # On a CPU one sweep over a few thousand cells costs less than waking the thread pool (4x
+        # faster serial, measured on 2 cores); a GPU runs it in parallel.
+        ti.loop_config(serialize=self.serial_sweeps)
+        for k in range(self.fluid_count[colour]):
+            I = self.fluid_cells[colour, k]
+            off = 0.0  # air and solid cells hold p = 0
+            for a in ti.static(range(self.dim)):
+                e = ti.Vector(self.unit[a])
+                off += (self.pressure[I - e] + self.pressure[I + e]) / (self.dx[a] * self.dx[a])
+            diag = self.diag[I]
+            if diag > 0:
+                p = self.pressure[I]
+                self.pressure[I] = p + SOR * ((self.rhs[I] + off) / diag - p)
+
+    @ti.kernel
+    def _sweeps(self):
+        for _ in ti.static(range(SWEEPS_PER_LAUNCH)):
+            self.sweep(0)
+            self.sweep(1)
+
+    @ti.func
+    def project(self):
+        for a in ti.static(range(self.dim)):
+            for I in ti.grouped(self.u[a]):
+                lo = I - ti.Vector(self.unit[a])
+                tl, th = self.cell_type[lo], self.cell_type[I]
+                if tl != SOLID and th != SOLID and (tl == FLUID or th == FLUID):
+                    self.u[a][I] -= (self.pressure[I] - self.pressure[lo]) / self.dx[a]
+
+    # --- 5. grid to particles -------------------------------------------------------------------
+    @ti.func
+    def _valid(self, I, a: ti.template()):
+        """A face takes part in the transfer back if it borders a fluid cell."""
+        return self.cell_type[I - ti.Vector(self.unit[a])] == FLUID or self.cell_type[I] == FLUID
+
+    @ti.func
+    def grid_to_particles(self):
+        for i in range(self.particles.n[None]):
+            flip = self.flip_ratio[None]
+            x, v = self.particles.x[i], self.particles.v[i]
+            for a in ti.static(range(self.dim)):
+                base, frac = self._face_stencil(x, a)
+                wsum, pic, delta = 0.0, 0.0, 0.0
+                for off in ti.static(ti.grouped(ti.ndrange(*([2] * self.dim)))):
+                    I = base + off
+                    if self._valid(I, a):
+                        w = self._corner_weight(frac, off)
+                        wsum += w
+                        pic += w * self.u[a][I]
+                        delta += w * (self.u[a][I] - self.u_old[a][I])
+                if wsum > 0:
+                    pic /= wsum
+                    delta /= wsum
+                    if ti.static(self.apic):
+                        v[a] = pic
+                    else:
+                        v[a] = flip * (v[a] + delta) + (1.0 - flip) * pic
+                if ti.static(self.apic):
+                    # ∇u_a = Σ ∇w_I u_I; faces that do not border the fluid count as u_I = v_a
+                    # (∇w sums to zero over the stencil, so a uniform flow has no gradient).
+                    grad = ti.Vector.zero(ti.f32, self.dim)
+                    for off in ti.static(ti.grouped(ti.ndrange(*([2] * self.dim)))):
+                        I = base + off
+                        if self._valid(I, a):
+                            grad += self._corner_gradient(frac, off) * (self.u[a][I] - v[a])
+                    self.c[a][i] = grad
+            self.particles.v[i] = v
+            c = self.cell_of(x)
+            self.particles.pressure[i] = self.rest_density * self.pressure[c] / self.dt[None]
+
+    # --- the step -------------------------------------------------------------------------------
+    @ti.kernel
+    def _to_grid(self):
+        self.advect()
+        self.grid.build()
+        self.separate()
+        self.particles_to_grid()
+        self.prepare_solve()
+
+    @ti.kernel
+    def _to_particles(self):
+        self.project()
+        self.grid_to_particles()
+
+    def step(self):
+        if not self._solid_ready:
+            self._init_solid()
+        self._to_grid()
+        for _ in range(max(1, math.ceil(int(self.iterations[None]) / SWEEPS_PER_LAUNCH))):
+            self._sweeps()
+        self._to_particles()
+
+    @ti.kernel
+    def _refresh(self):
+        self.grid.build()
+        for i in range(self.particles.n[None]):
+            rho = 0.0
+            acc = ti.Vector.zero(ti.f32, 2 + self.dim)
+            self.grid.for_each_neighbor(i, self.particles.x[i], self._constraint_task, acc)
+            rho = acc[0]
+            if ti.static(self.walls.has_particles):
+                rho += self.walls.particles.density(i, self.particles.x[i])
+            self.particles.density[i] = rho
+
+    def refresh(self):
+        if not self._solid_ready:
+            self._init_solid()
+        self._refresh()
