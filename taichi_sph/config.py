@@ -14,7 +14,8 @@ from pathlib import Path
 
 from . import defaults
 from .errors import UserError
-from .params import BY_KEY, DERIVED, SECTIONS, SOLVER_SECTIONS, TABLE_ARRAYS, Param, section_params
+from .params import (BY_KEY, DERIVED, SECTIONS, SOLVER_SECTIONS, TABLE_ARRAYS, Param, format_value,
+                     section_params)
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -25,6 +26,9 @@ else:  # pragma: no cover
 # used to refuse scenes that cannot fit before Taichi fails to allocate them.
 BYTES_PER_PARTICLE = 400
 BYTES_PER_CELL = 8
+
+# One formatter (params.py) writes TOML and the `got ...` of errors; both names have callers.
+toml_value = show = format_value
 
 
 @dataclass
@@ -163,16 +167,6 @@ def check_value(p: Param, value, dim: int, source: str, shown_key: str | None = 
         if p.hi is not None and (value > p.hi or (p.hi_open and value == p.hi)):
             raise bad()
     return value
-
-
-def show(value) -> str:
-    if isinstance(value, str):
-        return f'"{value}"'
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, dict):
-        return "a table"
-    return repr(value)
 
 
 def resolve(raw: dict, source: str = "<config>") -> Config:
@@ -359,18 +353,6 @@ def load(path: str | os.PathLike, overrides: list[str] = ()) -> Config:
 
 
 # --- writing --------------------------------------------------------------------------------------
-def toml_value(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, float)):
-        return repr(value)
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(value, list):
-        return "[" + ", ".join(toml_value(v) for v in value) + "]"
-    raise TypeError(f"cannot write {type(value).__name__} as TOML")
-
-
 def dump_toml(values: dict, derived: set = frozenset()) -> str:
     """The resolved config as TOML, in the order of params.py; derived values are marked."""
     lines = []

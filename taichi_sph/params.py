@@ -45,7 +45,7 @@ class Param:
     def expectation(self) -> str:
         """What a valid value looks like, in words (for errors and the README)."""
         if self.kind == "choice":
-            return "one of " + ", ".join(_fmt(c) for c in self.choices)
+            return "one of " + ", ".join(format_value(c, prose=True) for c in self.choices)
         noun = {
             "int": "an integer",
             "float": "a number",
@@ -61,20 +61,26 @@ class Param:
     def range_text(self) -> str:
         parts = []
         if self.lo is not None:
-            parts.append((">" if self.lo_open else "≥") + " " + _fmt(self.lo))
+            parts.append((">" if self.lo_open else "≥") + " " + format_value(self.lo, prose=True))
         if self.hi is not None:
-            parts.append(("<" if self.hi_open else "≤") + " " + _fmt(self.hi))
+            parts.append(("<" if self.hi_open else "≤") + " " + format_value(self.hi, prose=True))
         return " and ".join(parts)
 
 
-def _fmt(value) -> str:
-    if isinstance(value, str):
-        return f'"{value}"'
+def format_value(value, prose: bool = False) -> str:
+    """A value as TOML writes it: `check`'s dump, `batch`'s `--set`, the `got ...` of an error.
+    `prose`: a whole float without its `.0`, for text (what an error expects, docs/config.md)."""
     if isinstance(value, bool):
         return "true" if value else "false"
-    if isinstance(value, float) and value.is_integer() and abs(value) < 1e15:
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, float) and prose and value.is_integer() and abs(value) < 1e15:
         return str(int(value))
-    return str(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(format_value(v, prose) for v in value) + "]"
+    if isinstance(value, dict):
+        return "a table"
+    return repr(value)
 
 
 def _zeros(dim: int) -> list:
@@ -275,21 +281,17 @@ def markdown_table() -> str:
         elif p.default is None:
             default = ""
         elif callable(p.default):
-            default = f"`{_fmt_value(p.default(2))}` (2D), `{_fmt_value(p.default(3))}` (3D)"
+            default = (f"`{format_value(p.default(2), prose=True)}` (2D), "
+                       f"`{format_value(p.default(3), prose=True)}` (3D)")
         else:
-            default = f"`{_fmt_value(p.default)}`"
+            default = f"`{format_value(p.default, prose=True)}`"
         kind = p.kind if p.kind != "vector" else f"vector[{p.length}]"
-        allowed = p.range_text() if p.kind != "choice" else ", ".join(_fmt(c) for c in p.choices)
+        choices = ", ".join(format_value(c, prose=True) for c in p.choices)
+        allowed = p.range_text() if p.kind != "choice" else choices
         live = " (live)" if p.live else ""
         text = p.help.replace("|", "\\|")  # a bare | would end the table cell
         rows.append(f"| {key} | {kind} | {default} | {p.unit} | {allowed} | {text}{live} |")
     return "\n".join(rows)
-
-
-def _fmt_value(value) -> str:
-    if isinstance(value, list):
-        return "[" + ", ".join(_fmt(v) for v in value) + "]"
-    return _fmt(value)
 
 
 if __name__ == "__main__":
