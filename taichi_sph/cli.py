@@ -1,4 +1,4 @@
-"""The `taichi-sph` command line (CONTRACT.md): parsing, dispatch, and exit codes.
+"""The `taichi-sph` command line (docs/cli.md): parsing, dispatch, and exit codes.
 
 Commands are thin: each parses its flags, loads the config and hands over to its module.
 """
@@ -7,27 +7,17 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from pathlib import Path
 
 from .errors import Diverged, Interrupted, UserError
+from .paths import DEFAULT_CONFIG, find_config
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_CONFIG = "configs/dam_break_2d.toml"
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse, but a usage error is the one `error:` line of CONTRACT.md (exit 2)."""
+    """argparse, but a usage error is the one `error:` line of docs/cli.md (exit 2)."""
 
     def error(self, message):
         raise UserError(f"{message} (see `{self.prog} --help`)", source=self.prog)
-
-
-def find_config(path: str | None) -> str:
-    """A config path as given, or else relative to the repository (so the default works anywhere)."""
-    path = path or DEFAULT_CONFIG
-    if not os.path.exists(path) and not os.path.isabs(path) and (REPO_ROOT / path).exists():
-        return str(REPO_ROOT / path)
-    return path
 
 
 def _add_set(p):
@@ -162,7 +152,7 @@ def dispatch(args) -> int:
         return bench(cfg, arch=_arch(args, cfg), steps=args.steps, warmup=max(args.warmup, 1),
                      as_json=args.json, profile=args.profile, repeat=args.repeat)
     if args.command == "run":
-        cfg = _load(args)  # before importing the runner (and Taichi): bad input fails fast
+        cfg = _load(args)
         from .runner import run
 
         out = args.out or os.path.join("output", cfg.name)
@@ -195,7 +185,7 @@ def dispatch(args) -> int:
 
 
 def default_demo() -> int:
-    """No arguments: the live window where there is a display, else a headless MP4 (CONTRACT.md)."""
+    """No arguments: the live window where there is a display, else a headless MP4 (docs/cli.md)."""
     from . import config
     from .gui.app import WindowUnavailable, has_display, view
     from .runner import run

@@ -14,9 +14,9 @@ from pathlib import Path
 import taichi as ti
 
 from .. import config, runtime
-from ..cli import REPO_ROOT
 from ..errors import UserError
 from ..io import files
+from ..paths import REPO_ROOT
 from ..render.ggui import ParticleView, ensure_runtime_dir
 from ..simulation import Simulation
 from .camera import OrbitCamera
