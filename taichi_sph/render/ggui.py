@@ -15,12 +15,12 @@ import numpy as np
 import taichi as ti
 
 from .. import defaults
+from ..params import COLOR_FIELDS
 from . import colormap
 from .obstacles import ObstacleView
 
 BACKGROUND = (0.06, 0.07, 0.10)
 BOX_COLOR = (0.55, 0.60, 0.70)
-FIELDS = ("speed", "density", "pressure", "none")
 # The top of the automatic colour scale is this percentile of the particles' values, so that a few
 # splashing or wall-pressed particles do not turn the rest of the fluid one dark colour.
 COLOR_PERCENTILE = 0.99
@@ -70,7 +70,7 @@ class ParticleView:
         self.value_max = ti.field(ti.f32, ())
         # A range per field (the window switches between them); render.color_max fixes the scene's own.
         self.ranges = {f: AutoRange(fixed=float(render["color_max"]) if f == color_by else 0.0)
-                       for f in FIELDS}
+                       for f in COLOR_FIELDS}
         self.range = self.ranges[color_by]
         self.histogram = ti.field(ti.i32, HISTOGRAM_BINS)
         # The smallest automatic scale, from the scene's own scales (v_ref = √(2 g H), defaults.py):
