@@ -5,15 +5,19 @@ symmetric pressure force with (p_i + p_j)/2 (eq. 5) and the symmetric viscosity 
 both per unit volume; acceleration a = f/ρ + g; symplectic Euler; reflecting walls.
 
 Choices where the paper is silent:
-- Particle mass m = ρ0 Δx^dim: a particle is one lattice cell of fluid at rest.
-- h = 2 Δx by default (config.py): about 9 neighbours inside h in 2D and 27 in 3D on the lattice.
-- Negative pressure is kept (the paper's p = k(ρ − ρ0) as written) unless `fluid.clamp_pressure`:
-  at a free surface the density deficit then pulls particles together a little, a weak surface
-  tension; clamping at zero makes the surface spray instead.
+- Particle mass m = ρ0 / Σ_j W(x_i − x_j) over the rest lattice (base.lattice_mass), so that a
+  particle inside the initial block has exactly ρ0: the obvious ρ0 Δx^dim overshoots by 1.5% (2D)
+  or 1.0% (3D) at h = 2 Δx, and at this stiffness the block would explode.
+- h = 2 Δx by default (defaults.py): about 9 neighbours inside h in 2D and 27 in 3D on the lattice.
+- Negative pressure is clamped to zero (`fluid.clamp_pressure`, on by default): at a free surface a
+  particle has half its neighbours, and k(ρ − ρ0) there would tear the surface apart (the tensile
+  instability). With the clamp off, the paper's p = k(ρ − ρ0) as written pulls the surface
+  together a little, a weak surface tension.
 - Forces on i and j are equal and opposite: F_i = (m/ρ_i) f_i, so the pair term
   m² (p_i + p_j)/(2 ρ_i ρ_j) ∇W_ij is antisymmetric and momentum is conserved exactly.
-- k and μ default to values derived from the scene (config.py): k = c² for a sound speed c ten
-  times the largest free-fall speed, μ as a small artificial viscosity ∝ ρ0 h c.
+- k, μ and dt default to values derived from the scene (defaults.py): k = c² for a sound speed c
+  ten times the largest free-fall speed, μ a small artificial viscosity ∝ ρ0 h c, dt 0.4 of the
+  stability bound.
 """
 import taichi as ti
 
