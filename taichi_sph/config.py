@@ -338,14 +338,18 @@ def _check_stability(values: dict, source: str) -> None:
 
 def load(path: str | os.PathLike, overrides: list[str] = ()) -> Config:
     """A config file plus `--set` overrides, resolved."""
-    raw = read_toml(path)
+    return resolve_overridden(read_toml(path), (parse_override(text) for text in overrides), str(path))
+
+
+def resolve_overridden(raw: dict, overrides, source: str) -> Config:
+    """A raw TOML tree plus `--set` overrides as (key, value) pairs, resolved: an error in a value that
+    an override set names `--set`, as the command line's does (the Python API comes here too)."""
     keys = set()
-    for text in overrides:
-        key, value = parse_override(text)
+    for key, value in overrides:
         apply_override(raw, key, value)
         keys.add(key)
     try:
-        return resolve(raw, source=str(path))
+        return resolve(raw, source=source)
     except UserError as e:
         if e.key in keys:  # the value at fault came from the command line
             raise UserError(e.detail, source="--set", key=e.key) from None

@@ -8,6 +8,11 @@ ARCHS = {"cpu": ti.cpu, "gpu": ti.gpu, "cuda": ti.cuda, "vulkan": ti.vulkan, "me
 _started: str | None = None
 
 
+def started() -> str | None:
+    """The backend Taichi started on in this process, or None before the first init."""
+    return _started
+
+
 def init(arch: str = "cpu", debug: bool = False, kernel_profiler: bool = False) -> str:
     """ti.init once per process; returns the backend actually in use ("cpu", "cuda", ...)."""
     global _started
@@ -18,7 +23,7 @@ def init(arch: str = "cpu", debug: bool = False, kernel_profiler: bool = False) 
         ti.init(arch=ARCHS[arch], debug=debug, log_level=ti.ERROR, enable_fallback=True,
                 default_fp=ti.f32, kernel_profiler=kernel_profiler)
     actual = ti.lang.impl.current_cfg().arch.name
-    # Report backends by the names of CONTRACT.md's ARCH.
+    # Report backends by the names `--arch` takes (docs/cli.md).
     _started = "cpu" if actual in ("x64", "arm64") else actual
     if arch != "cpu" and _started == "cpu":
         print(f"warning: the {arch} backend is not available here; running on the CPU", file=sys.stderr)
