@@ -1,8 +1,8 @@
 """Every config key, declared once: type, default, unit, allowed range, one line of help.
 
-This table drives TOML validation and `--set` (config.py), `taichi-sph check`, the config table in
-the README (`python -m taichi_sph.params` prints it; a test fails when the README is stale) and the
-sliders of the live window (`live` keys).
+This table drives TOML validation and `--set` (config.py), `taichi-sph check`, the reference in
+docs/config.md (`python -m taichi_sph.params --write` regenerates it; a test fails when it is
+stale), the sliders of the live window and the Python API's `sim.set` (`live` keys).
 
 A default of DERIVED is computed from the scene when a config leaves the key out (config.py).
 A callable default is a function of the dimension (vectors whose length is `simulation.dim`).
@@ -10,6 +10,7 @@ A callable default is a function of the dimension (vectors whose length is `simu
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 DERIVED = "derived"
 
@@ -43,7 +44,7 @@ class Param:
         return self.default(dim) if callable(self.default) else self.default
 
     def expectation(self) -> str:
-        """What a valid value looks like, in words (for errors and the README)."""
+        """What a valid value looks like, in words (for errors and docs/config.md)."""
         if self.kind == "choice":
             return "one of " + ", ".join(format_value(c, prose=True) for c in self.choices)
         noun = {
@@ -270,7 +271,7 @@ def section_params(section: str) -> list[Param]:
 
 
 def markdown_table() -> str:
-    """The README's config table, generated from PARAMS."""
+    """The config reference's table (docs/config.md), generated from PARAMS."""
     rows = ["| key | type | default | unit | allowed | meaning |", "| --- | --- | --- | --- | --- | --- |"]
     for p in PARAMS:
         key = f"`[[{p.section}]]` `{p.name}`" if p.section in TABLE_ARRAYS else f"`{p.key}`"
@@ -294,5 +295,21 @@ def markdown_table() -> str:
     return "\n".join(rows)
 
 
+DOC = Path(__file__).resolve().parent.parent / "docs" / "config.md"
+BEGIN, END = "<!-- params:begin -->\n", "<!-- params:end -->"
+
+
+def with_current_table(text: str) -> str:
+    """`text` (docs/config.md) with the table between its markers replaced by markdown_table()."""
+    head, rest = text.split(BEGIN, 1)
+    return head + BEGIN + markdown_table() + "\n" + END + rest.split(END, 1)[1]
+
+
 if __name__ == "__main__":
-    print(markdown_table())
+    import sys
+
+    if sys.argv[1:] == ["--write"]:
+        DOC.write_text(with_current_table(DOC.read_text()))
+        print(f"wrote {DOC}")
+    else:
+        print(markdown_table())

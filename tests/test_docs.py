@@ -1,14 +1,53 @@
-"""The README's config table is generated from params.py; it must not go stale."""
+"""The docs live in the repository and stay true: the config reference is generated from params.py,
+and what the code cites exists."""
+import re
 from pathlib import Path
 
-from taichi_sph.params import markdown_table
+from taichi_sph import params
+from taichi_sph.config import resolve, tomllib
 
-README = Path(__file__).resolve().parent.parent / "README.md"
+REPO = Path(__file__).resolve().parent.parent
+DOCS = REPO / "docs"
 
 
-def test_readme_config_table_is_current():
-    text = README.read_text()
-    begin, end = "<!-- params:begin -->\n", "<!-- params:end -->"
-    assert begin in text and end in text
-    table = text.split(begin, 1)[1].split(end, 1)[0].strip()
-    assert table == markdown_table().strip(), "README is stale: paste the output of `python -m taichi_sph.params` between the params markers"
+def test_config_reference_is_current():
+    text = params.DOC.read_text()
+    assert params.BEGIN in text and params.END in text
+    assert text == params.with_current_table(text), \
+        "docs/config.md is stale: run `python -m taichi_sph.params --write`"
+    assert all(f"`{p.key}`" in text or f"`{p.name}`" in text for p in params.PARAMS)
+
+
+def test_the_generated_table_has_one_home():
+    # The README links to the reference instead of holding a second copy that could go stale.
+    readme = (REPO / "README.md").read_text()
+    assert params.BEGIN not in readme and "docs/config.md" in readme and "docs/cli.md" in readme
+
+
+def test_the_config_reference_example_is_a_valid_scene():
+    text = params.DOC.read_text()
+    example = re.search(r"```toml\n(.*?)```", text, re.S).group(1)
+    cfg = resolve(tomllib.loads(example), source="docs/config.md")
+    assert cfg["block"] and cfg.dim == 2
+
+
+def test_the_code_cites_only_documents_in_the_repository():
+    # Code, comments and tests cite docs/*.md and the README, never a document a clone lacks.
+    docs = [p.relative_to(REPO) for p in REPO.rglob("*.md")
+            if not {".venv", ".git", "output"} & set(p.relative_to(REPO).parts)]
+    known = {str(p) for p in docs} | {p.name for p in docs}
+    code = [p for folder in ("taichi_sph", "tests", "apps", "benchmarks") for p in (REPO / folder).rglob("*.py")]
+    cited = {}
+    for path in code + [REPO / "Makefile"]:
+        for name in re.findall(r"[\w./-]+\.md\b", path.read_text()):
+            cited.setdefault(name, set()).add(str(path.relative_to(REPO)))
+    assert {"docs/cli.md", "docs/config.md"} <= set(cited)
+    unknown = {name: files for name, files in cited.items() if name not in known}
+    assert not unknown, f"cited, but not in the repository: {unknown}"
+
+
+def test_relative_links_in_the_docs_resolve():
+    for doc in [REPO / "README.md", *DOCS.glob("*.md")]:
+        for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", doc.read_text()):
+            if "://" not in target:
+                assert (doc.parent / target).exists(), f"{doc.name} links to {target}, which is missing"
