@@ -1,5 +1,5 @@
-# `make demo` and `make test` do all their own set-up (CONTRACT.md): a .venv in the repo with the
-# package installed editable, and, when run as root on a machine without Vulkan, Mesa's software
+# `make demo` and `make test` do all their own set-up (README, Quickstart): a .venv in the repo
+# with the package installed editable, and, when run as root on a machine without Vulkan, Mesa's software
 # Vulkan driver (GGUI renders through Vulkan; without it `run` falls back to a software renderer).
 
 # The first Python in 3.10–3.12 (Taichi 1.7.4 has no wheels for newer ones).

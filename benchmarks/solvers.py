@@ -7,7 +7,8 @@ configs/dam_break_2d.toml, dam_break_2d_pbf.toml and dam_break_2d_dfsph.toml are
 each solver's derived step. Each solver runs in its own process, one after the other: the collapse and
 the impact for `--seconds`, frame by frame at 60 frames/s (no rendering). Printed per solver: steps
 taken, mean step, wall time per simulated second, and the worst frame's mean and max compression
-(CONTRACT.md's density error). Particle-steps/s for the same scenes: `taichi-sph bench CONFIG`.
+(stats.csv's density error, docs/cli.md). Particle-steps/s for the same scenes:
+`taichi-sph bench CONFIG`.
 """
 import argparse
 import json

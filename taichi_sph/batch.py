@@ -1,4 +1,4 @@
-"""`taichi-sph batch SWEEP.toml`: a parameter sweep (CONTRACT.md).
+"""`taichi-sph batch SWEEP.toml`: a parameter sweep (docs/cli.md).
 
     base = "dam_break_2d.toml"            # relative to the sweep file
     [set]                                 # optional: overrides for every run

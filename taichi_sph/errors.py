@@ -1,4 +1,4 @@
-"""The errors the command line turns into one `error:` line and an exit code (CONTRACT.md)."""
+"""The errors the command line turns into one `error:` line and an exit code (docs/cli.md)."""
 import signal
 
 

@@ -1,4 +1,4 @@
-"""`taichi-sph run`: one scene headless, with the outputs of CONTRACT.md.
+"""`taichi-sph run`: one scene headless, with the outputs of docs/cli.md.
 
 Outputs are written as the run goes, so that whatever stops it (the end, a divergence, Ctrl-C, a
 cluster's SIGTERM) leaves valid files: stats.csv flushed per row, the MP4 closed, everything else

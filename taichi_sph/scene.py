@@ -3,7 +3,7 @@ import numpy as np
 
 
 def lattice_counts(lower, upper, spacing: float) -> list[int]:
-    """Particles along each axis of a box: round(width / Δx) (CONTRACT.md)."""
+    """Particles along each axis of a box: round(width / Δx) (docs/config.md)."""
     return [int(round((hi - lo) / spacing)) for lo, hi in zip(lower, upper)]
 
 

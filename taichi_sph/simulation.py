@@ -96,8 +96,8 @@ class Simulation:
 
     @property
     def stats_columns(self) -> list[str]:
-        """Columns beyond CONTRACT.md's that this scene's stats() adds (the solver's, and the live
-        particle count when emitters change it), for stats.csv."""
+        """Columns beyond stats.csv's own (docs/cli.md) that this scene's stats() adds (the
+        solver's, and the live particle count when emitters change it), for stats.csv."""
         return list(self.solver.stats_columns) + (["particles"] if self.emitters.count else [])
 
     def stats(self) -> dict:
@@ -135,7 +135,7 @@ class Simulation:
         return total
 
     def state(self) -> dict:
-        """Host arrays in particle-id order, plus the time and step (the NPZ layout of CONTRACT.md)."""
+        """Host arrays in particle-id order, plus the time and step (the NPZ layout of docs/cli.md)."""
         out = self.particles.state()
         out["time"] = np.float64(self.time)
         out["step"] = np.int64(self.step_count)

@@ -1,5 +1,5 @@
 """Bad input through the real command line: exit 2 and one `error:` line naming the file, the key and
-what was expected; never a traceback (CONTRACT.md)."""
+what was expected; never a traceback (docs/cli.md)."""
 import subprocess
 import sys
 from pathlib import Path

@@ -1,4 +1,4 @@
-"""`taichi-sph run` through the real command line: every output of CONTRACT.md, and what it holds."""
+"""`taichi-sph run` through the real command line: every output of docs/cli.md, and what it holds."""
 import base64
 import csv
 import json

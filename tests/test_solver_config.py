@@ -132,7 +132,7 @@ def test_an_emitter_adds_a_particles_column(tmp_path):
 
 
 def test_a_dfsph_run_counted_in_steps_takes_exactly_those_steps(tmp_path):
-    # CONTRACT.md: simulation.steps counts steps. dfsph's steps are shorter than simulation.dt, so a
+    # docs/config.md: simulation.steps counts steps. dfsph's steps are shorter than simulation.dt, so a
     # run of N steps ends before N·dt: at step N, with the frames up to the time it reached.
     import json
 

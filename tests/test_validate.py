@@ -177,8 +177,9 @@ def test_results_do_not_depend_on_the_length_scale(cases, solver, boundary):
 
 @pytest.mark.parametrize("solver,boundary", [c for c in CASES if c[0] != "muller03"])
 def test_incompressible_solvers_keep_the_tank_at_rest_density(cases, solver, boundary):
-    # Issue 6: in a resting tank pbf and dfsph keep the mean density error (CONTRACT.md's compression)
-    # under 1% and the max under 3%, here over the second half of the settling, with nothing thrown.
+    # Issue 6: in a resting tank pbf and dfsph keep the mean density error (stats.csv's compression,
+    # docs/cli.md) under 1% and the max under 3%, here over the second half of the settling, with
+    # nothing thrown.
     tank = case_of(cases, solver, boundary).tank
     late = tank.t >= 0.5 * tank.t[-1]
     assert tank.mean_density_error[late].max() < 0.01

@@ -490,7 +490,7 @@ def test_ctrl_c_closes_the_window_with_its_outputs(orbit_session):
 
 # --- the bare command ---------------------------------------------------------------------------------
 def test_bare_command_opens_the_dam_break_window_where_there_is_a_display(xserver, tmp_path):
-    """`taichi-sph` with a display: the live window of configs/dam_break_2d.toml (CONTRACT.md)."""
+    """`taichi-sph` with a display: the live window of configs/dam_break_2d.toml (docs/cli.md)."""
     output = open(tmp_path / "demo.out", "w+")
     proc = subprocess.Popen(CLI, env=xserver, cwd=tmp_path, stdout=output, stderr=subprocess.STDOUT)
     try:
