@@ -3,7 +3,7 @@ key, as a slider of the window would), then save a frame and the state.
 
     .venv/bin/python apps/api_example.py [CONFIG] [--until SECONDS] [--tilt DEGREES] [--out DIR]
 
-The same calls work in a notebook cell; show the frame with matplotlib (`plt.imshow(image)`).
+The same calls work in a notebook: apps/api_example.ipynb.
 """
 import argparse
 import math

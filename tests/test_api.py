@@ -218,3 +218,15 @@ def test_the_api_needs_no_main_module_signals_or_real_streams(config_file):
                             cwd=os.path.dirname(config_file))
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "[(32, 64, 3)]"
+
+
+def test_the_example_notebook_runs(tmp_path):
+    # Its code cells in order, in one fresh interpreter, as a kernel would run them (no Jupyter here).
+    import json
+
+    notebook = json.loads((REPO / "apps" / "api_example.ipynb").read_text())
+    code = "\n\n".join("".join(c["source"]) for c in notebook["cells"] if c["cell_type"] == "code")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                            cwd=tmp_path, env={**os.environ, "MPLBACKEND": "Agg"})
+    assert result.returncode == 0, result.stderr
+    assert "particles; highest:" in result.stdout
