@@ -71,6 +71,8 @@ class Simulation:
 
         self.core = Core(cfg)
         self.arch = arch  # the backend in use: "cpu", "cuda", "vulkan", "metal"
+        # The live values as set (the fields hold float32 copies), for the stability check of set().
+        self._live = {key: cfg.get(key) for key in self.core.live}
         self._renderers = {}  # one per distinct render settings, kept: building one compiles kernels
 
     # --- reading -------------------------------------------------------------------------------
@@ -144,9 +146,19 @@ class Simulation:
 
     def set(self, key: str, value) -> None:
         """Change a live parameter (one of `live_keys`) from the next step on, as the window's
-        sliders do; the value is checked as the config checks it. Raises UserError otherwise."""
+        sliders do. The value is checked as the config checks it, the time step against the
+        solver's stability bound with the other live values as they are now; a refused value
+        raises UserError and changes nothing."""
         param = self._live_param(key, "sim.set")
-        self.core.set(key, config.check_value(param, _plain(value), self.dim, "sim.set"))
+        value = config.check_value(param, _plain(value), self.dim, "sim.set")
+        live = {**self._live, key: value}
+        values = {name: dict(v) if isinstance(v, dict) else v for name, v in self.config.values.items()}
+        for name, v in live.items():
+            section, short = name.split(".")
+            values[section][short] = v
+        config._check_stability(values, "sim.set")  # the config's own check and message
+        self.core.set(key, value)
+        self._live = live
 
     def reset(self) -> None:
         """Back to t = 0 and the initial particles; live parameters keep their values."""

@@ -78,6 +78,15 @@ def test_overrides_are_set_keys(config_file):
     np.testing.assert_array_equal(sim.state()["v"], np.tile([1.0, 0.0], (sim.n, 1)))
 
 
+def test_arch_is_checked_and_taichi_starts_once(config_file):
+    with pytest.raises(taichi_sph.UserError) as e:
+        taichi_sph.load(config_file, arch="tpu")
+    assert str(e.value).startswith('load: arch: expected one of "cpu", "gpu"')
+    # conftest started Taichi on the CPU: another backend cannot be had in this process.
+    with pytest.warns(UserWarning, match="Taichi already runs on cpu"):
+        assert taichi_sph.load(config_file, arch="cuda").arch == "cpu"
+
+
 def test_step_adds_dt_per_step_and_advance_to_lands_within_half_a_step(sim):
     dt = sim.dt
     assert dt == pytest.approx(sim.config["simulation"]["dt"], rel=1e-6)  # stored as f32
@@ -117,7 +126,8 @@ def test_set_refuses_unknown_fixed_and_bad_values_and_keeps_the_old_one(sim):
     before = sim.get("fluid.viscosity")
     with pytest.raises(taichi_sph.UserError) as e:
         sim.set("fluid.viscosty", 0.1)
-    assert str(e.value).startswith("sim.set: fluid.viscosty: unknown key (did you mean 'fluid.viscosity'?)")
+    assert str(e.value).startswith(
+        "sim.set: fluid.viscosty: unknown key (did you mean 'fluid.viscosity'?)")
     with pytest.raises(taichi_sph.UserError, match="fluid.spacing: not a live key of this scene"):
         sim.set("fluid.spacing", 0.01)
     with pytest.raises(taichi_sph.UserError, match="pbf.iterations: not a live key of this scene"):
@@ -128,6 +138,15 @@ def test_set_refuses_unknown_fixed_and_bad_values_and_keeps_the_old_one(sim):
     with pytest.raises(taichi_sph.UserError, match="expected a list of 2 numbers"):
         sim.set("simulation.gravity", [0.0, -9.81, 0.0])
     assert sim.get("fluid.viscosity") == before
+    # The time step against the stability bound, as the config checks it: directly, or through a
+    # stiffer fluid that lowers the bound under the current step.
+    dt = sim.dt
+    with pytest.raises(taichi_sph.UserError, match=r"^sim.set: simulation.dt: .* above the stability"):
+        sim.set("simulation.dt", 10 * dt)
+    stiffness = sim.get("fluid.stiffness")
+    with pytest.raises(taichi_sph.UserError, match="above the stability bound"):
+        sim.set("fluid.stiffness", 100 * stiffness)
+    assert sim.dt == dt and sim.get("fluid.stiffness") == stiffness
 
 
 def cli_error(capsys, *args) -> str:

@@ -36,7 +36,8 @@ def test_the_code_cites_only_documents_in_the_repository():
     docs = [p.relative_to(REPO) for p in REPO.rglob("*.md")
             if not {".venv", ".git", "output"} & set(p.relative_to(REPO).parts)]
     known = {str(p) for p in docs} | {p.name for p in docs}
-    code = [p for folder in ("taichi_sph", "tests", "apps", "benchmarks") for p in (REPO / folder).rglob("*.py")]
+    folders = ("taichi_sph", "tests", "apps", "benchmarks")
+    code = [p for folder in folders for p in (REPO / folder).rglob("*.py")]
     cited = {}
     for path in code + [REPO / "Makefile"]:
         for name in re.findall(r"[\w./-]+\.md\b", path.read_text()):
