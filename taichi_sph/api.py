@@ -78,7 +78,8 @@ class Simulation:
     # --- reading -------------------------------------------------------------------------------
     @property
     def config(self) -> config.Config:
-        """The resolved config it was built from (`config.to_toml()` is what `check` prints)."""
+        """The resolved config it was built from (`config.to_toml()` is what `check` prints); what
+        `set` changed since is read with `get`."""
         return self.core.config
 
     @property
