@@ -14,7 +14,8 @@ from pathlib import Path
 
 from . import defaults
 from .errors import UserError
-from .params import BY_KEY, DERIVED, SECTIONS, SOLVER_SECTIONS, TABLE_ARRAYS, Param, section_params
+from .params import (BY_KEY, DERIVED, SECTIONS, SOLVER_SECTIONS, TABLE_ARRAYS, Param, format_value,
+                     section_params)
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -25,6 +26,9 @@ else:  # pragma: no cover
 # used to refuse scenes that cannot fit before Taichi fails to allocate them.
 BYTES_PER_PARTICLE = 400
 BYTES_PER_CELL = 8
+
+# One formatter (params.py) writes TOML and the `got ...` of errors; both names have callers.
+toml_value = show = format_value
 
 
 @dataclass
@@ -163,16 +167,6 @@ def check_value(p: Param, value, dim: int, source: str, shown_key: str | None = 
         if p.hi is not None and (value > p.hi or (p.hi_open and value == p.hi)):
             raise bad()
     return value
-
-
-def show(value) -> str:
-    if isinstance(value, str):
-        return f'"{value}"'
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, dict):
-        return "a table"
-    return repr(value)
 
 
 def resolve(raw: dict, source: str = "<config>") -> Config:
@@ -344,14 +338,18 @@ def _check_stability(values: dict, source: str) -> None:
 
 def load(path: str | os.PathLike, overrides: list[str] = ()) -> Config:
     """A config file plus `--set` overrides, resolved."""
-    raw = read_toml(path)
+    return resolve_overridden(read_toml(path), (parse_override(text) for text in overrides), str(path))
+
+
+def resolve_overridden(raw: dict, overrides, source: str) -> Config:
+    """A raw TOML tree plus `--set` overrides as (key, value) pairs, resolved: an error in a value that
+    an override set names `--set`, as the command line's does (the Python API comes here too)."""
     keys = set()
-    for text in overrides:
-        key, value = parse_override(text)
+    for key, value in overrides:
         apply_override(raw, key, value)
         keys.add(key)
     try:
-        return resolve(raw, source=str(path))
+        return resolve(raw, source=source)
     except UserError as e:
         if e.key in keys:  # the value at fault came from the command line
             raise UserError(e.detail, source="--set", key=e.key) from None
@@ -359,18 +357,6 @@ def load(path: str | os.PathLike, overrides: list[str] = ()) -> Config:
 
 
 # --- writing --------------------------------------------------------------------------------------
-def toml_value(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, float)):
-        return repr(value)
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(value, list):
-        return "[" + ", ".join(toml_value(v) for v in value) + "]"
-    raise TypeError(f"cannot write {type(value).__name__} as TOML")
-
-
 def dump_toml(values: dict, derived: set = frozenset()) -> str:
     """The resolved config as TOML, in the order of params.py; derived values are marked."""
     lines = []

@@ -1,8 +1,8 @@
 """Every config key, declared once: type, default, unit, allowed range, one line of help.
 
-This table drives TOML validation and `--set` (config.py), `taichi-sph check`, the config table in
-the README (`python -m taichi_sph.params` prints it; a test fails when the README is stale) and the
-sliders of the live window (`live` keys).
+This table drives TOML validation and `--set` (config.py), `taichi-sph check`, the reference in
+docs/config.md (`python -m taichi_sph.params --write` regenerates it; a test fails when it is
+stale), the sliders of the live window and the Python API's `sim.set` (`live` keys).
 
 A default of DERIVED is computed from the scene when a config leaves the key out (config.py).
 A callable default is a function of the dimension (vectors whose length is `simulation.dim`).
@@ -10,6 +10,7 @@ A callable default is a function of the dimension (vectors whose length is `simu
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 DERIVED = "derived"
 
@@ -43,9 +44,9 @@ class Param:
         return self.default(dim) if callable(self.default) else self.default
 
     def expectation(self) -> str:
-        """What a valid value looks like, in words (for errors and the README)."""
+        """What a valid value looks like, in words (for errors and docs/config.md)."""
         if self.kind == "choice":
-            return "one of " + ", ".join(_fmt(c) for c in self.choices)
+            return "one of " + ", ".join(format_value(c, prose=True) for c in self.choices)
         noun = {
             "int": "an integer",
             "float": "a number",
@@ -61,20 +62,26 @@ class Param:
     def range_text(self) -> str:
         parts = []
         if self.lo is not None:
-            parts.append((">" if self.lo_open else "≥") + " " + _fmt(self.lo))
+            parts.append((">" if self.lo_open else "≥") + " " + format_value(self.lo, prose=True))
         if self.hi is not None:
-            parts.append(("<" if self.hi_open else "≤") + " " + _fmt(self.hi))
+            parts.append(("<" if self.hi_open else "≤") + " " + format_value(self.hi, prose=True))
         return " and ".join(parts)
 
 
-def _fmt(value) -> str:
-    if isinstance(value, str):
-        return f'"{value}"'
+def format_value(value, prose: bool = False) -> str:
+    """A value as TOML writes it: `check`'s dump, `batch`'s `--set`, the `got ...` of an error.
+    `prose`: a whole float without its `.0`, for text (what an error expects, docs/config.md)."""
     if isinstance(value, bool):
         return "true" if value else "false"
-    if isinstance(value, float) and value.is_integer() and abs(value) < 1e15:
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, float) and prose and value.is_integer() and abs(value) < 1e15:
         return str(int(value))
-    return str(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(format_value(v, prose) for v in value) + "]"
+    if isinstance(value, dict):
+        return "a table"
+    return repr(value)
 
 
 def _zeros(dim: int) -> list:
@@ -281,7 +288,7 @@ def section_params(section: str) -> list[Param]:
 
 
 def markdown_table() -> str:
-    """The README's config table, generated from PARAMS."""
+    """The config reference's table (docs/config.md), generated from PARAMS."""
     rows = ["| key | type | default | unit | allowed | meaning |", "| --- | --- | --- | --- | --- | --- |"]
     for p in PARAMS:
         key = f"`[[{p.section}]]` `{p.name}`" if p.section in TABLE_ARRAYS else f"`{p.key}`"
@@ -292,22 +299,34 @@ def markdown_table() -> str:
         elif p.default is None:
             default = ""
         elif callable(p.default):
-            default = f"`{_fmt_value(p.default(2))}` (2D), `{_fmt_value(p.default(3))}` (3D)"
+            default = (f"`{format_value(p.default(2), prose=True)}` (2D), "
+                       f"`{format_value(p.default(3), prose=True)}` (3D)")
         else:
-            default = f"`{_fmt_value(p.default)}`"
+            default = f"`{format_value(p.default, prose=True)}`"
         kind = p.kind if p.kind != "vector" else f"vector[{p.length}]"
-        allowed = p.range_text() if p.kind != "choice" else ", ".join(_fmt(c) for c in p.choices)
+        choices = ", ".join(format_value(c, prose=True) for c in p.choices)
+        allowed = p.range_text() if p.kind != "choice" else choices
         live = " (live)" if p.live else ""
         text = p.help.replace("|", "\\|")  # a bare | would end the table cell
         rows.append(f"| {key} | {kind} | {default} | {p.unit} | {allowed} | {text}{live} |")
     return "\n".join(rows)
 
 
-def _fmt_value(value) -> str:
-    if isinstance(value, list):
-        return "[" + ", ".join(_fmt(v) for v in value) + "]"
-    return _fmt(value)
+DOC = Path(__file__).resolve().parent.parent / "docs" / "config.md"
+BEGIN, END = "<!-- params:begin -->\n", "<!-- params:end -->"
+
+
+def with_current_table(text: str) -> str:
+    """`text` (docs/config.md) with the table between its markers replaced by markdown_table()."""
+    head, rest = text.split(BEGIN, 1)
+    return head + BEGIN + markdown_table() + "\n" + END + rest.split(END, 1)[1]
 
 
 if __name__ == "__main__":
-    print(markdown_table())
+    import sys
+
+    if sys.argv[1:] == ["--write"]:
+        DOC.write_text(with_current_table(DOC.read_text()))
+        print(f"wrote {DOC}")
+    else:
+        print(markdown_table())
