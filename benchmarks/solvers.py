@@ -18,7 +18,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-CONFIGS = {"muller03": "dam_break_2d.toml", "pbf": "dam_break_2d_pbf.toml", "dfsph": "dam_break_2d_dfsph.toml"}
+CONFIGS = {"muller03": "dam_break_2d_muller03.toml", "pbf": "dam_break_2d_pbf.toml", "dfsph": "dam_break_2d_dfsph.toml",
+           "flip": "dam_break_2d.toml"}
 FPS = 60
 
 

@@ -33,13 +33,15 @@ def bench(cfg, arch: str, steps: int, warmup: int, as_json: bool, profile: bool 
     ti.sync()
     if profile:
         ti.profiler.clear_kernel_profiler_info()
-    walls = []
+    walls, spans = [], []
     for _ in range(repeat):
-        start = time.perf_counter()
+        start, t0 = time.perf_counter(), sim.time
         sim.advance(steps)
         ti.sync()
         walls.append(time.perf_counter() - start)
-    wall = min(walls)
+        spans.append(sim.time - t0)  # an adaptive solver's blocks cover different times
+    best = min(range(repeat), key=lambda k: walls[k])
+    wall = walls[best]
     sim.check()
     result = {
         "particles": sim.n,
@@ -47,6 +49,7 @@ def bench(cfg, arch: str, steps: int, warmup: int, as_json: bool, profile: bool 
         "wall_seconds": wall,
         "particle_steps_per_second": sim.n * steps / wall,
         "steps_per_second": steps / wall,
+        "sim_seconds_per_wall_second": spans[best] / wall,
         "repeat": repeat,
         "block_rates": [sim.n * steps / w for w in walls],
         "dim": cfg.dim,
@@ -63,7 +66,7 @@ def bench(cfg, arch: str, steps: int, warmup: int, as_json: bool, profile: bool 
     else:
         print(f"{result['solver']} {result['dim']}D on {actual}: {sim.n:,} particles, {steps} steps in "
               f"{wall:.3f} s: {result['particle_steps_per_second']:.4g} particle-steps/s "
-              f"({result['steps_per_second']:.1f} steps/s)")
+              f"({result['steps_per_second']:.1f} steps/s), {result['sim_seconds_per_wall_second']:.3g}x real time")
     if profile:
         # One line per offloaded task of the step kernel (grid rebuild, density, forces, ...).
         ti.profiler.print_kernel_profiler_info("count")

@@ -34,7 +34,8 @@ Choices where the papers are silent (or differ):
 - Walls: free slip. A face between a fluid and a solid cell has zero velocity; faces inside solids do
   not take part in the transfer back. With `boundary.method = "particles"` the boundary particles
   add to the SPH density and push in the separation, as in pbf.
-- Pressure: p_phys = ρ0 p / Δt, read at the particle's cell (its hydrostatic profile is tested).
+- Pressure: p_phys = ρ0 p / Δt, interpolated from the cell centres to the particle (its hydrostatic
+  profile is tested).
 - Viscosity: none beyond PIC's share (the fluid is water-like; `fluid.viscosity` is not read).
 """
 import math
@@ -49,7 +50,8 @@ from .pbf import rest_gradient_sum
 AIR, FLUID, SOLID = 0, 1, 2
 SOR = 1.9  # over-relaxation of Gauss–Seidel; 1.9 converges a 70-cell column ~5x faster than 1.0
 SWEEPS_PER_LAUNCH = 8  # red-black sweeps unrolled in one kernel: fewer launches, bounded compile time
-SEPARATION_MAX = 0.05  # of h: how far the separation moves a particle per step, at most
+SEPARATION_MAX = 0.05  # of h: how far the density correction moves a particle per step, at most
+MIN_GAP = 0.5  # of Δx: the separation parts any pair closer than this
 
 
 @ti.data_oriented
@@ -66,9 +68,9 @@ class FLIP(Solver):
         self.dx = [e / n for e, n in zip(extent, self.res)]
         # Particles keep half a spacing from the container's walls, as the initial lattice does: one
         # closer is moved only by the wall face's zero velocity, never away, and the walls collect them.
-        radius = 0.5 * float(fluid["spacing"])
-        self.keep_lo = [a + radius for a in self.lower]
-        self.keep_hi = [float(b) - radius for b in dom["upper"]]
+        self.radius = 0.5 * float(fluid["spacing"])
+        self.keep_lo = [a + self.radius for a in self.lower]
+        self.keep_hi = [float(b) - self.radius for b in dom["upper"]]
         self.rest_count = float(np.prod([d / float(fluid["spacing"]) for d in self.dx]))
         self.config = config
         self.apic = config["flip"]["transfer"] == "apic"
@@ -101,6 +103,7 @@ class FLIP(Solver):
         self.fluid_cells = ti.Vector.field(dim, ti.i32, (2, math.prod(self.res)))
         self.fluid_count = ti.field(ti.i32, 2)
         # The separation (a one-sided PBF step): λ and the boundary's share of ∇C_i.
+        self.min_gap = MIN_GAP * float(fluid["spacing"])
         self.S0 = rest_gradient_sum(dim, float(fluid["spacing"]), h, self.mass / self.rest_density)
         self.lam = ti.field(ti.f32, cap)
         self.dp = ti.Vector.field(dim, ti.f32, cap)
@@ -161,7 +164,12 @@ class FLIP(Solver):
 
     @ti.func
     def _keep_off(self, x):
-        return ti.min(ti.max(x, ti.Vector(self.keep_lo)), ti.Vector(self.keep_hi))
+        """Mirrored at the planes half a spacing inside the walls (by at most half a spacing), not
+        clamped onto them: clamped, the particles that overshoot in one step all land on one plane,
+        or in an edge on one line, where they stay."""
+        lo, hi, r = ti.Vector(self.keep_lo), ti.Vector(self.keep_hi), self.radius
+        x = ti.select(x < lo, lo + ti.min(lo - x, r), x)
+        return ti.select(x > hi, hi - ti.min(x - hi, r), x)
 
     # --- 1. particles ---------------------------------------------------------------------------
     @ti.func
@@ -192,8 +200,17 @@ class FLIP(Solver):
 
     @ti.func
     def _correction_task(self, i, j, rij, r2, acc: ti.template()):
-        acc += (self.lam[i] + self.lam[j]) * (self.mass / self.rest_density) * \
-            self.kernels.spiky_grad(rij, ti.sqrt(r2))
+        r = ti.sqrt(r2)
+        acc += (self.lam[i] + self.lam[j]) * (self.mass / self.rest_density) * self.kernels.spiky_grad(rij, r)
+        # Pairs closer than MIN_GAP Δx move apart by half the shortfall each, whatever the density:
+        # in a thin sheet or a splash the density is below ρ0 and the constraint does not act, but
+        # the grid gives two nearby particles the same velocity, so nothing else would part them.
+        # Particles on the same spot (clamped into one corner) part along an axis chosen by their ids.
+        gap = self.min_gap - r
+        if gap > 0 and i != j:
+            d = rij / r if r > 1e-6 * self.min_gap else \
+                ti.Vector(self.unit[0]) * (1.0 if self.particles.id[i] > self.particles.id[j] else -1.0)
+            acc += 0.5 * gap * d
 
     @ti.func
     def separate(self):
@@ -361,8 +378,12 @@ class FLIP(Solver):
                             grad += self._corner_gradient(frac, off) * (self.u[a][I] - v[a])
                     self.c[a][i] = grad
             self.particles.v[i] = v
-            c = self.cell_of(x)
-            self.particles.pressure[i] = self.rest_density * self.pressure[c] / self.dt[None]
+            # Pressure between the cell centres (air at p = 0): a hydrostatic column reads ρ0 g d.
+            base, frac = self._face_stencil(x, -1)
+            p = 0.0
+            for off in ti.static(ti.grouped(ti.ndrange(*([2] * self.dim)))):
+                p += self._corner_weight(frac, off) * self.pressure[base + off]
+            self.particles.pressure[i] = self.rest_density * p / self.dt[None]
 
     # --- the step -------------------------------------------------------------------------------
     @ti.kernel

@@ -1,0 +1,95 @@
+"""flip, the real-time solver: what must hold on the default demo and in a tank at rest.
+
+The default demo (configs/dam_break_2d.toml) is the issue's measure: its whole dam break keeps the
+fluid incompressible to 1% on average and 5% in the worst frame, with either wall model, at a step of
+at most 8 per √(Δx/g). The tank at rest has the hydrostatic pressure gradient ρ0 g.
+"""
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from taichi_sph import defaults
+from taichi_sph.config import load, resolve
+from taichi_sph.simulation import Simulation
+
+from scenes import scene
+
+DEMO = Path(__file__).resolve().parent.parent / "configs" / "dam_break_2d.toml"
+
+
+def steps_per_free_fall(cfg) -> float:
+    """S: steps per simulated second over √(g/Δx), the issue's measure of a step's size."""
+    g = math.hypot(*cfg["simulation"]["gravity"])
+    return 1.0 / (cfg["simulation"]["dt"] * math.sqrt(g / cfg["fluid"]["spacing"]))
+
+
+def run_frames(sim, seconds: float, fps: float = 10.0) -> list[dict]:
+    """Stats every 1/fps s; check() raises if a particle is lost, outside the box or not finite."""
+    frames = []
+    for k in range(1, round(seconds * fps) + 1):
+        sim.advance_to(k / fps)
+        frames.append(sim.check())
+    return frames
+
+
+def test_the_demo_uses_flip_with_a_large_derived_step():
+    cfg = load(DEMO)
+    assert cfg["simulation"]["solver"] == "flip" and "simulation.dt" in cfg.derived
+    assert steps_per_free_fall(cfg) <= 8.0
+
+
+def test_the_derived_step_has_the_same_size_at_every_scale():
+    sizes = []
+    for height in (0.05, 0.5, 5.0):  # one scene at three scales
+        raw = scene(2, [{"lower": [0.0, 0.0], "upper": [height / 2, height]}], simulation__solver="flip",
+                    fluid__spacing=height / 100, domain__upper=[2 * height, 1.2 * height])
+        cfg = resolve(raw, source="<test>")
+        assert cfg["simulation"]["dt"] <= defaults.flip_stability_bound(cfg.values)[0]
+        sizes.append(steps_per_free_fall(cfg))
+    # The CFL step at any scale, rounded down to 1/(60 n) s (a window frame is whole steps): S may
+    # differ by that rounding only.
+    assert max(sizes) / min(sizes) < 2.0
+
+
+@pytest.mark.parametrize("walls", ["reflect", "particles"])
+def test_the_demo_dam_break_stays_incompressible(walls):
+    sim = Simulation(load(DEMO, [f'boundary.method="{walls}"']))
+    n = sim.n
+    frames = run_frames(sim, 3.0)
+    assert sim.n == n
+    mean = [f["mean_density_error"] for f in frames]
+    assert np.mean(mean) <= 0.01, mean
+    assert max(mean) <= 0.05, mean
+    assert max(f["max_speed"] for f in frames) < 3 * defaults.reference_speed(sim.config.values)
+
+
+def small_3d_dam_break(walls: str) -> dict:
+    return scene(3, [{"lower": [0.0, 0.0, 0.0], "upper": [0.3, 0.4, 0.25]}], simulation__solver="flip",
+                 fluid__spacing=0.025, domain__upper=[1.0, 0.6, 0.4], boundary__method=walls)
+
+
+@pytest.mark.parametrize("walls", ["reflect", "particles"])
+def test_a_3d_dam_break_runs_through_without_diverging(walls):
+    sim = Simulation(resolve(small_3d_dam_break(walls), source="<test>"))
+    frames = run_frames(sim, 1.5, fps=5.0)
+    assert frames[-1]["kinetic_energy"] < max(f["kinetic_energy"] for f in frames)  # it settles
+    # Coarse (1,900 particles, sheets one or two cells thick) and so compressed by up to 15% (the
+    # 30,000-particle configs/dam_break_3d.toml: 3%), but never collapsing.
+    assert max(f["mean_density_error"] for f in frames) <= 0.20
+
+
+def test_a_tank_at_rest_has_the_hydrostatic_pressure_gradient():
+    depth = 0.4
+    raw = scene(2, [{"lower": [0.0, 0.0], "upper": [0.4, depth]}], simulation__solver="flip",
+                fluid__spacing=0.01, domain__upper=[0.4, 0.6])
+    sim = Simulation(resolve(raw, source="<test>"))
+    frames = run_frames(sim, 1.0, fps=5.0)
+    state = sim.state()
+    y, p = state["x"][:, 1], state["pressure"]
+    interior = (y > 0.1 * depth) & (y < 0.8 * depth)
+    slope = np.polyfit(y[interior], p[interior], 1)[0]
+    assert -slope == pytest.approx(1000.0 * 9.81, rel=0.02)
+    assert frames[-1]["mean_density_error"] <= 0.01
+    assert frames[-1]["max_speed"] < 0.05 * math.sqrt(9.81 * depth)  # at rest
