@@ -9,18 +9,20 @@ thousand cells instead of ten thousand particles with twenty neighbours each. Th
 by advection (CFL), not by sound or by the solver's reach.
 
 Per step (one code path for 2D and 3D):
-1. Particles: v += Δt (g + mouse); x += Δt v; the hard walls.
-2. Separation: one position-based density correction (Macklin & Müller 2013's λ, compression only)
+1. Separation: one position-based density correction (Macklin & Müller 2013's λ, compression only)
    on the SPH grid, which also gives every particle its SPH density (for the statistics, the
    colours and the boundary particles). The grid's velocities cannot see how particles are spread
    within a cell; without it they clump in lines and leave holes.
-3. Particle to grid: velocities to the faces (trilinear weights), particle count to the cells; a cell
-   is solid (outside the container, or its centre in an obstacle), fluid (holds a particle), or air.
-4. Projection: solve Σ_n (p_i − p_n)/Δ² = target_i − ∇·u* over the fluid cells (p = 0 in air, no
+2. Particle to grid: v += Δt (g + mouse); velocities to the faces (trilinear weights), particle
+   counts to the cells; a cell is solid (outside the container, or its centre in an obstacle),
+   fluid (holds a particle), or air.
+3. Projection: solve Σ_n (p_i − p_n)/Δ² = target_i − ∇·u* over the fluid cells (p = 0 in air, no
    flux through solid faces) by red-black Gauss–Seidel with over-relaxation, warm-started from the
    last step's pressure; then u = u* − ∇p. Here p stands for Δt p_phys / ρ0.
-5. Grid to particles: v = flip·(v + u − u*) + (1 − flip)·u at the particle (FLIP's update blended
-   with PIC's, which damps FLIP's noise), from the faces next to fluid only.
+4. Grid to particles: v = flip·(v + u − u*) + (1 − flip)·u at the particle (FLIP's update blended
+   with PIC's, which damps FLIP's noise), or APIC's v = u and ∇u, from the faces next to fluid only.
+5. Particles: x += Δt v with the projected v (moved with the unprojected one, they would sink by
+   g Δt² a step and pile up on the floor); the hard walls.
 
 Choices where the papers are silent (or differ):
 - Cells are h wide (h = 2Δx: 2^dim particles per cell at rest), stretched per axis so that a whole
@@ -171,16 +173,14 @@ class FLIP(Solver):
         x = ti.select(x < lo, lo + ti.min(lo - x, r), x)
         return ti.select(x > hi, hi - ti.min(x - hi, r), x)
 
-    # --- 1. particles ---------------------------------------------------------------------------
+    # --- 5. particles ---------------------------------------------------------------------------
     @ti.func
     def advect(self):
         for i in range(self.particles.n[None]):
-            dt, g = self.dt[None], self.gravity[None]
             x, v = self.particles.x[i], self.particles.v[i]
-            v += dt * (g + self.forcing.acceleration(x, v))
-            self.particles.x[i], self.particles.v[i] = self.walls.apply(self._keep_off(x + dt * v), v)
+            self.particles.x[i], self.particles.v[i] = self.walls.apply(self._keep_off(x + self.dt[None] * v), v)
 
-    # --- 2. separation --------------------------------------------------------------------------
+    # --- 1. separation --------------------------------------------------------------------------
     @ti.func
     def _constraint_task(self, i, j, rij, r2, acc: ti.template()):
         # acc: (ρ_i, Σ_j |∇_j C_i|², ∇_i C_i)
@@ -241,7 +241,7 @@ class FLIP(Solver):
         for i in range(ps.n[None]):
             ps.x[i], _ = self.walls.apply(self._keep_off(ps.x[i] + self.dp[i]), ps.v[i])
 
-    # --- 3. particles to grid -------------------------------------------------------------------
+    # --- 2. particles to grid -------------------------------------------------------------------
     @ti.func
     def particles_to_grid(self):
         for a in ti.static(range(self.dim)):
@@ -253,7 +253,10 @@ class FLIP(Solver):
         # Serial on a CPU too: there the adds need no atomics (measured 10x faster on 2 busy cores).
         ti.loop_config(serialize=self.serial_sweeps)
         for i in range(self.particles.n[None]):
+            dt, g = self.dt[None], self.gravity[None]
             x, v = self.particles.x[i], self.particles.v[i]
+            v += dt * (g + self.forcing.acceleration(x, v))  # body forces, before the projection
+            self.particles.v[i] = v
             for a in ti.static(range(self.dim)):
                 base, frac = self._face_stencil(x, a)
                 for off in ti.static(ti.grouped(ti.ndrange(*([2] * self.dim)))):
@@ -283,7 +286,7 @@ class FLIP(Solver):
                     u = 0.0
                 self.u[a][I] = u
 
-    # --- 4. projection --------------------------------------------------------------------------
+    # --- 3. projection --------------------------------------------------------------------------
     @ti.func
     def prepare_solve(self):
         self.fluid_count[0] = 0
@@ -340,7 +343,7 @@ class FLIP(Solver):
                 if tl != SOLID and th != SOLID and (tl == FLUID or th == FLUID):
                     self.u[a][I] -= (self.pressure[I] - self.pressure[lo]) / self.dx[a]
 
-    # --- 5. grid to particles -------------------------------------------------------------------
+    # --- 4. grid to particles -------------------------------------------------------------------
     @ti.func
     def _valid(self, I, a: ti.template()):
         """A face takes part in the transfer back if it borders a fluid cell."""
@@ -388,7 +391,6 @@ class FLIP(Solver):
     # --- the step -------------------------------------------------------------------------------
     @ti.kernel
     def _to_grid(self):
-        self.advect()
         self.grid.build()
         self.separate()
         self.particles_to_grid()
@@ -398,6 +400,7 @@ class FLIP(Solver):
     def _to_particles(self):
         self.project()
         self.grid_to_particles()
+        self.advect()
 
     def step(self):
         if not self._solid_ready:
