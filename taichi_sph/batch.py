@@ -32,7 +32,8 @@ from . import config
 from .errors import UserError
 from .io import files
 from .progress import Progress
-from .runner import StopRequests, prepare_out_dir
+from .io.outdir import OutputDir, check_name, open_file
+from .runner import StopRequests
 
 SWEEP_KEYS = ("base", "set", "sweep")
 POLL_SECONDS = 0.2
@@ -99,6 +100,7 @@ def load_sweep(path: str) -> Sweep:
             raise UserError(f"runs {seen[name]} and {index} are both named {name!r}: expected distinct "
                             f"values", source=path, key="sweep")
         seen[name] = index
+        check_name(name, path, "sweep")
         overrides = {**fixed, **values}
         cfg = _resolve(base_raw, base_path, overrides, path, name)
         runs.append(Run(index, name, values, overrides, cfg.to_toml()))
@@ -167,7 +169,14 @@ def batch(path: str, out: str | None, jobs: int = 1, shard: str | None = None, a
         raise UserError(f"expected a positive number of worker processes, got {jobs}", source="--jobs")
     shard_index, shard_count = parse_shard(shard)
     sweep = load_sweep(path)
-    out = prepare_out_dir(out or os.path.join("output", Path(path).stem))
+    default_root = None if out else "output"
+    out = out or os.path.join("output", Path(path).stem)
+    # The sweep's folder keeps its runs (a sweep resumes); each run's worker owns its own folder.
+    with OutputDir(out, ("summary.csv",), default_root=default_root, clear=False):
+        return _batch(sweep, path, out, jobs, shard_index, shard_count, arch, quiet)
+
+
+def _batch(sweep, path, out, jobs, shard_index, shard_count, arch, quiet) -> int:
     mine = [r for r in sweep.runs if r.index % shard_count == shard_index]
     todo = [r for r in mine if not is_done(r, out)]
     progress = Progress(len(todo), label=Path(path).stem, quiet=quiet, window=None)
@@ -191,7 +200,7 @@ def batch(path: str, out: str | None, jobs: int = 1, shard: str | None = None, a
         wall = time.perf_counter() - started_at[run.name]
         progress.message(f"[{len(results)}/{len(todo)}] {run.name}: {results[run.name]} ({wall:.1f} s)"
                          + ("" if rc in (0, 130, 143) else f", see {os.path.join(run.dir(out), 'run.log')}"))
-        write_summary(sweep, out, running)
+        write_summary(sweep, out, running, results)
 
     with StopRequests() as stop:
         try:
@@ -214,9 +223,12 @@ def batch(path: str, out: str | None, jobs: int = 1, shard: str | None = None, a
                                 f"{sim_time:.3g} s simulated", work=work, work_unit="particle-steps")
                 time.sleep(POLL_SECONDS)
         finally:
+            stop.shield()  # further signals must not cut short the workers' shutdown
             _stop_all(running)
             progress.close()
-            write_summary(sweep, out)
+            for run, proc in running.values():
+                results.setdefault(run.name, "interrupted")
+            write_summary(sweep, out, results=results)
     statuses = list(results.values())
     counts = ", ".join(f"{statuses.count(s)} {s}" for s in sorted(set(statuses))) or "nothing ran"
     progress.message(f"wrote {os.path.join(out, 'summary.csv')} ({counts})")
@@ -228,7 +240,8 @@ def batch(path: str, out: str | None, jobs: int = 1, shard: str | None = None, a
 
 
 def _start(run: Run, sweep: Sweep, out: str, arch: str | None) -> subprocess.Popen:
-    folder = prepare_out_dir(run.dir(out))
+    folder = run.dir(out)
+    os.makedirs(folder, exist_ok=True)
     try:  # an old result must not stand for this run while it is under way
         os.remove(os.path.join(folder, "summary.json"))
     except FileNotFoundError:
@@ -238,7 +251,7 @@ def _start(run: Run, sweep: Sweep, out: str, arch: str | None) -> subprocess.Pop
         cmd += ["--set", f"{key}={config.toml_value(value)}"]
     if arch:
         cmd += ["--arch", arch]
-    log = open(os.path.join(folder, "run.log"), "w")
+    log = open_file(os.path.join(folder, "run.log"), "w")
     with log:
         # A session of its own: a Ctrl-C at the terminal reaches the batch, which stops each worker once.
         return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
@@ -267,15 +280,17 @@ def _read_summary(run: Run, out: str) -> dict:
         return {}
 
 
-def write_summary(sweep: Sweep, out: str, running=()):
-    """DIR/summary.csv: a row per run of the sweep (all shards), from the runs' own summary.json."""
+def write_summary(sweep: Sweep, out: str, running=(), results=None):
+    """DIR/summary.csv: a row per run of the sweep (all shards), from the runs' own summary.json; a run
+    of this batch that left none says what became of it (`failed`, `interrupted`), not `not run`."""
     columns = ["name", "status"] + sweep.keys + RESULT_COLUMNS + FINAL_COLUMNS + ["dir"]
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=columns)
     writer.writeheader()
     for run in sweep.runs:
         summary = _read_summary(run, out) if _config_matches(run, out) else {}
-        status = "running" if run.name in running else summary.get("status", "not run")
+        ended = (results or {}).get(run.name, "not run").split(" (")[0]
+        status = "running" if run.name in running else summary.get("status", ended)
         row = {"name": run.name, "status": status, "dir": run.name}
         row.update({k: config.toml_value(v) if isinstance(v, list) else v for k, v in run.values.items()})
         row.update({k: summary.get(k, "") for k in RESULT_COLUMNS})

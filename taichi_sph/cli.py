@@ -9,7 +9,8 @@ import os
 import sys
 from pathlib import Path
 
-from .errors import Diverged, Interrupted, UserError
+from .errors import (RESOURCE_EXIT, Diverged, Interrupted, ResourceError, UserError, is_allocation_failure,
+                     resource_text)
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_CONFIG = "configs/dam_break_2d.toml"
@@ -125,6 +126,19 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except ResourceError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return RESOURCE_EXIT
+    except (OSError, MemoryError) as e:
+        # A full disk, a lost permission, a read-only file system, no memory: the README's exit 4.
+        print(f"error: {resource_text(e)}", file=sys.stderr)
+        return RESOURCE_EXIT
+    except RuntimeError as e:
+        if not is_allocation_failure(e):
+            raise
+        print(f"error: {resource_text(MemoryError())} (Taichi: {str(e).splitlines()[0][:200]})",
+              file=sys.stderr)
+        return RESOURCE_EXIT
 
 
 def _positive(value, flag: str):
@@ -166,6 +180,7 @@ def dispatch(args) -> int:
         from .runner import run
 
         out = args.out or os.path.join("output", cfg.name)
+        default_root = None if args.out else "output"
         source = None
         if args.replay:
             from .gui.replay import Replay
@@ -173,7 +188,8 @@ def dispatch(args) -> int:
             if args.steps is not None:
                 raise UserError("expected --steps or --replay, not both", source="--replay")
             source = Replay(args.replay, cfg)
-        return run(cfg, out, arch=_arch(args, cfg), quiet=args.quiet, source=source)
+        return run(cfg, out, arch=_arch(args, cfg), quiet=args.quiet, source=source,
+                   default_root=default_root)
     if args.command == "view":
         from .gui.app import view
 

@@ -30,3 +30,33 @@ class Interrupted(Exception):
         self.signum = signum
         self.exit_code = 128 + signum
         super().__init__(signal.Signals(signum).name)
+
+
+class ResourceError(Exception):
+    """The machine refused: a file could not be written (a full disk, a lost permission, a read-only
+    file system) or memory could not be allocated. Exit 4, one `error:` line naming the file."""
+
+    exit_code = 4
+
+
+RESOURCE_EXIT = ResourceError.exit_code
+
+
+def resource_text(e: BaseException) -> str:
+    """The one-line text of an OSError, a MemoryError or a Taichi allocation failure."""
+    if isinstance(e, OSError):
+        name = e.filename if e.filename is not None else "output"
+        what = e.strerror or str(e) or type(e).__name__
+        hint = {28: "free some space or write elsewhere with --out",
+                13: "expected a folder this user can write",
+                30: "expected a writable file system"}.get(e.errno, "expected a file that can be written")
+        return f"{name}: {what}: {hint}"
+    if isinstance(e, MemoryError):
+        return "out of memory: expected a scene that fits (a larger fluid.spacing or a smaller domain)"
+    return f"{e}"
+
+
+def is_allocation_failure(e: BaseException) -> bool:
+    """A Taichi RuntimeError that says the device ran out of memory."""
+    text = str(e).lower()
+    return isinstance(e, RuntimeError) and any(w in text for w in ("out of memory", "allocat", "oom"))

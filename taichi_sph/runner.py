@@ -12,8 +12,9 @@ import sys
 import threading
 import time
 
-from .errors import Diverged, Interrupted, UserError
+from .errors import Diverged, Interrupted, resource_text
 from .io import files
+from .io.outdir import OutputDir
 from .progress import Progress
 
 STATS_COLUMNS = ["frame", "step", "time", "kinetic_energy", "mean_density", "mean_density_error",
@@ -27,23 +28,6 @@ def frame_steps(cfg) -> list[int]:
     dt, steps, fps = sim["dt"], sim["steps"], cfg["render"]["fps"]
     count = math.floor(steps * dt * fps + 1e-6) + 1
     return [min(steps, round(k / (fps * dt))) for k in range(count)]
-
-
-def prepare_out_dir(path: str) -> str:
-    """Create the output folder and prove it writable by writing into it (as root, os.access lies)."""
-    def bad(why):
-        return UserError(f"cannot write there ({why}): expected a folder that can be created and written",
-                         source=path, key="--out")
-
-    try:
-        os.makedirs(path, exist_ok=True)
-        probe = os.path.join(path, f".write-test-{os.getpid()}")
-        with open(probe, "w"):
-            pass
-        os.remove(probe)
-    except OSError as e:
-        raise bad(e.strerror or str(e)) from None
-    return path
 
 
 class Outputs:
@@ -107,12 +91,15 @@ class Outputs:
 
 class StopRequests:
     """SIGINT (Ctrl-C) and SIGTERM (a cluster's time limit) ask the run to stop at the next safe point;
-    the same signal a second time stops it at once."""
+    the same signal a second time stops it at once, but only once: from `shield()` on (the shutdown
+    that writes the outputs), any number of further signals are only noted, so they cannot cut short
+    the summary, the final state or the MP4's index."""
 
     SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
     def __enter__(self):
         self.signum = None
+        self.shielded = self._raised = False
         self._previous = {}
         if threading.current_thread() is threading.main_thread():
             for s in self.SIGNALS:
@@ -120,12 +107,16 @@ class StopRequests:
         return self
 
     def _handle(self, signum, frame):
-        if self.signum is not None:
+        if self.signum is not None and not (self.shielded or self._raised):
+            self._raised = True
             raise Interrupted(signum)
-        self.signum = signum
+        self.signum = self.signum or signum
+
+    def shield(self):
+        self.shielded = True
 
     def check(self):
-        if self.signum is not None:
+        if self.signum is not None and not self.shielded:
             raise Interrupted(self.signum)
 
     def __exit__(self, *exc):
@@ -143,30 +134,23 @@ def inject_fault(sim, fault: str):
         sim.particles.x[0] = [u + 1.0 for u in upper]
 
 
-OUTPUT_FILES = ("summary.json", "stats.csv", "video.mp4", "final_state.npz")
-OUTPUT_FOLDERS = {"frames": ".png", "states": ".npz", "vtk": ".vtp", "ply": ".ply"}
+# What a run writes into its folder (outdir.py refuses any of these that no run of ours wrote).
+RUN_FILES = ("config.toml", "summary.json", "stats.csv", "video.mp4", "final_state.npz",
+             "frames/frame_*.png", "states/frame_*.npz", "vtk/frame_*.vtp", "vtk/frames.pvd",
+             "ply/frame_*.ply")
 
 
-def clear_outputs(out: str):
-    """Remove what an earlier run wrote here (our files only), so nothing stale mixes with this run."""
-    for name in OUTPUT_FILES:
-        path = os.path.join(out, name)
-        if os.path.isfile(path):
-            os.remove(path)
-    for folder, ext in OUTPUT_FOLDERS.items():
-        path = os.path.join(out, folder)
-        if os.path.isdir(path):
-            for name in os.listdir(path):
-                if name.startswith("frame_") and name.endswith(ext) or name == "frames.pvd":
-                    os.remove(os.path.join(path, name))
-
-
-def run(cfg, out: str, arch: str, quiet: bool = False, source=None) -> int:
+def run(cfg, out: str, arch: str, quiet: bool = False, source=None, default_root: str | None = None
+        ) -> int:
     """`source`: an input source that drives the frames instead of the config's schedule (a replay
     of a window session, gui/replay.py): `source.schedule(sim, outputs)` yields the step count at
-    each output frame, having taken the steps itself, and `source.total_steps` is the last one."""
-    out = prepare_out_dir(out)
-    clear_outputs(out)
+    each output frame, having taken the steps itself, and `source.total_steps` is the last one.
+    `default_root`: `out` is a default folder, which must lie inside this one (outdir.py)."""
+    with OutputDir(out, RUN_FILES, default_root=default_root, marker=("config.toml", "summary.json")):
+        return _run(cfg, out, arch, quiet, source)
+
+
+def _run(cfg, out: str, arch: str, quiet: bool, source) -> int:
     files.write_text(os.path.join(out, "config.toml"), cfg.to_toml())
     from . import runtime
 
@@ -179,6 +163,14 @@ def run(cfg, out: str, arch: str, quiet: bool = False, source=None) -> int:
     total = cfg["simulation"]["steps"] if source is None else source.total_steps
     progress = Progress(total, label=cfg.name, quiet=quiet)
     status, code, message, stats = "ok", 0, None, {}
+    failures = []  # what failed while closing: each step is still tried, the first error raised
+
+    def attempt(step):
+        try:
+            step()
+        except Exception as e:
+            failures.append(e)
+
     # Signals stay deferred until the outputs are closed, so a Ctrl-C while closing cannot cut the MP4.
     with StopRequests() as stop:
         try:
@@ -190,16 +182,22 @@ def run(cfg, out: str, arch: str, quiet: bool = False, source=None) -> int:
             status, code = "interrupted", e.exit_code
             message = f"interrupted ({e}) at step {sim.step_count} (t = {sim.time:.6g} s)"
         except BaseException as e:
-            status, message = "failed", f"{type(e).__name__}: {e}"
+            status, message = "failed", _failure_text(e)
             raise
         finally:
+            stop.shield()
             done = _done(sim) if source is None else sim.step_count
-            progress.close(done, _progress_text(sim, cfg), work_unit="particle-steps")
-            outputs.close()
+            attempt(lambda: progress.close(done, _progress_text(sim, cfg), work_unit="particle-steps"))
+            attempt(outputs.close)
             wall = time.perf_counter() - started
-            files.write_npz(os.path.join(out, "final_state.npz"), sim.state())
-            files.write_json(os.path.join(out, "summary.json"),
-                             summary_of(sim, cfg, actual, outputs, wall, status, message, stats))
+            attempt(lambda: files.write_npz(os.path.join(out, "final_state.npz"), sim.state()))
+            if failures and status == "ok":
+                status, message = "failed", _failure_text(failures[0])
+            attempt(lambda: files.write_json(os.path.join(out, "summary.json"),
+                                             summary_of(sim, cfg, actual, outputs, wall, status, message,
+                                                        stats)))
+    if failures:
+        raise failures[0]
     if code == 3:
         print(f"error: {message}", file=sys.stderr)
     elif code:
@@ -208,6 +206,12 @@ def run(cfg, out: str, arch: str, quiet: bool = False, source=None) -> int:
         print(f"wrote {out}/ ({outputs.frames} frames, {sim.step_count} steps, {wall:.1f} s)",
               file=sys.stderr)
     return code
+
+
+def _failure_text(e: BaseException) -> str:
+    if isinstance(e, (OSError, MemoryError)):
+        return resource_text(e)
+    return f"{type(e).__name__}: {e}"
 
 
 def simulate(sim, outputs, progress, stop) -> dict:

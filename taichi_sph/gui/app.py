@@ -5,8 +5,8 @@ with replay.apply_frame (the same function a headless replay uses); draw the flu
 ring; record the frame if asked; show it. The Simulation is the one `run` builds from the same
 config, so the window shows the same physics as headless runs, whatever the solver.
 """
+import contextlib
 import os
-import signal
 import sys
 import time
 from pathlib import Path
@@ -15,8 +15,9 @@ import taichi as ti
 
 from .. import config, runtime
 from ..cli import REPO_ROOT
-from ..errors import UserError
+from ..errors import Interrupted, UserError
 from ..io import files
+from ..io.outdir import OutputDir
 from ..render.ggui import ParticleView, ensure_runtime_dir
 from ..simulation import Simulation
 from .camera import OrbitCamera
@@ -62,11 +63,15 @@ def view(cfg, arch: str, max_frames: int | None = None, save_state: str | None =
         raise WindowUnavailable("no display (neither DISPLAY nor WAYLAND_DISPLAY is set): expected a "
                                 "desktop session; `taichi-sph run CONFIG` works without one",
                                 source="view")
-    runtime.init(arch)
-    ensure_runtime_dir()
-    app = App(cfg, max_frames=max_frames, save_state=save_state, record=record,
-              record_input=record_input, substeps=substeps)
-    return app.run()
+    # The recording's folder is owned as a run's is (outdir.py): locked, no links, nothing clobbered.
+    owned = (OutputDir(os.path.dirname(record) or ".", (os.path.basename(record),), flag="--record",
+                       clear=False) if record else contextlib.nullcontext())
+    with owned:
+        runtime.init(arch)
+        ensure_runtime_dir()
+        app = App(cfg, max_frames=max_frames, save_state=save_state, record=record,
+                  record_input=record_input, substeps=substeps)
+        return app.run()
 
 
 class App:
@@ -124,36 +129,32 @@ class App:
 
     # --- the loop ------------------------------------------------------------------------------
     def run(self) -> int:
-        # Ctrl-C ends the session after the frame in hand, so that the video, the input recording
-        # and the saved state all stop at the same frame; a second Ctrl-C interrupts at once.
-        self.interrupted = False
+        # Ctrl-C (or SIGTERM) ends the session after the frame in hand, so that the video, the input
+        # recording and the saved state all stop at the same frame; a second one interrupts at once;
+        # none cuts short the closing of the files (runner.StopRequests).
+        from ..runner import StopRequests
 
-        def interrupt(signum, frame):
-            if self.interrupted:
-                raise KeyboardInterrupt
-            self.interrupted = True
-
-        previous = signal.signal(signal.SIGINT, interrupt)
         self.last = time.perf_counter()
-        try:
-            while self.window.running and not self.interrupted and self.frame():
-                self.frames += 1
-                self.timing.frame(self.last_steps, self.values["simulation.dt"])
-                if self.max_frames and self.frames >= self.max_frames:
-                    break
-        except KeyboardInterrupt:
-            pass
-        finally:
-            signal.signal(signal.SIGINT, previous)
-            self.recorder.stop()
-            if self.input_log is not None:
-                self.input_log.close()
-            if self.save_state:
-                files.write_npz(self.save_state, self.sim.state())
+        with StopRequests() as stop:
+            try:
+                while self.window.running and stop.signum is None and self.frame():
+                    self.frames += 1
+                    self.timing.frame(self.last_steps, self.values["simulation.dt"])
+                    if self.max_frames and self.frames >= self.max_frames:
+                        break
+            except Interrupted:
+                pass
+            finally:
+                stop.shield()
+                self.recorder.stop()
+                if self.input_log is not None:
+                    self.input_log.close()
+                if self.save_state:
+                    files.write_npz(self.save_state, self.sim.state())
         print(self.timing.summary(self.sim.n), file=sys.stderr)
-        if self.interrupted:
+        if stop.signum is not None:
             print("interrupted", file=sys.stderr)
-            return 130
+            return 128 + stop.signum
         return 3 if self.diverged else 0
 
     def frame(self) -> bool:

@@ -1,6 +1,8 @@
 """MP4 (H.264, yuv420p) streamed to ffmpeg through imageio-ffmpeg, one frame at a time."""
 import numpy as np
 
+from .outdir import claim
+
 
 class VideoWriter:
     """Frames go straight to the encoder; nothing is held in memory. Always `close()` it (or use
@@ -12,7 +14,8 @@ class VideoWriter:
     def __init__(self, path: str, width: int, height: int, fps: float):
         if width % 2 or height % 2:
             raise ValueError("yuv420p needs even frame sizes")  # config.py says so to the user first
-        self.path, self.size, self.fps = path, (width, height), fps
+        # ffmpeg opens the file itself: claim it first (recorded in its folder's manifest, no link there).
+        self.path, self.size, self.fps = claim(path), (width, height), fps
         self.frames = 0
         self._writer = None
 

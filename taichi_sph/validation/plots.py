@@ -3,6 +3,7 @@ import os
 
 import numpy as np
 
+from ..io.outdir import claim
 from . import experiment, metrics
 
 EXPERIMENT_MARKERS = {1.125: "o", 2.25: "s"}
@@ -103,7 +104,7 @@ def hydrostatic(cases, path: str):
 def _save(fig, path: str):
     fig.tight_layout()
     os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(claim(path), dpi=110)  # claimed: in the folder's manifest, no link written through
     import matplotlib.pyplot as plt
 
     plt.close(fig)
