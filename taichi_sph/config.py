@@ -12,7 +12,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import defaults
+from . import defaults, numbers
 from .errors import UserError
 from .params import BY_KEY, DERIVED, SECTIONS, SOLVER_SECTIONS, TABLE_ARRAYS, Param, section_params
 
@@ -20,11 +20,6 @@ if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
-
-# Rough device memory per particle (fields of the core, a solver and the grid) and per grid cell,
-# used to refuse scenes that cannot fit before Taichi fails to allocate them.
-BYTES_PER_PARTICLE = 400
-BYTES_PER_CELL = 8
 
 
 @dataclass
@@ -58,8 +53,7 @@ class Config:
 def read_toml(path: str | os.PathLike) -> dict:
     path = str(path)
     try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
+        return tomllib.loads(numbers.read_limited(path).decode("utf-8"))
     except FileNotFoundError:
         raise UserError("no such file", source=path) from None
     except IsADirectoryError:
@@ -94,6 +88,9 @@ def apply_override(raw: dict, key: str, value, source: str = "--set") -> None:
     parts = key.split(".")
     if len(parts) == 3 and parts[0] in TABLE_ARRAYS and parts[1].isdigit():
         tables = raw.setdefault(parts[0], [])
+        if not isinstance(tables, list) or not all(isinstance(t, dict) for t in tables):
+            raise UserError(f"expected an array of tables [[{parts[0]}]], got {show(tables)}",
+                            source=source, key=parts[0])
         index = int(parts[1])
         if index >= len(tables):
             raise UserError(f"there are {len(tables)} [[{parts[0]}]] tables, no index {index}",
@@ -137,8 +134,10 @@ def check_value(p: Param, value, dim: int, source: str, shown_key: str | None = 
         if isinstance(value, bool) or not isinstance(value, int):
             raise bad()
     elif p.kind == "float":
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        if not numbers.is_number(value) or not math.isfinite(value):
             raise bad()
+        if not numbers.f32_number(value):
+            raise UserError(f"expected {numbers.F32_TEXT}, got {show(value)}", source=source, key=key)
         value = float(value)
     elif p.kind == "bool":
         if not isinstance(value, bool):
@@ -152,10 +151,12 @@ def check_value(p: Param, value, dim: int, source: str, shown_key: str | None = 
     elif p.kind == "vector":
         length = dim if p.length == "dim" else p.length
         if (not isinstance(value, list) or len(value) != length
-                or any(isinstance(a, bool) or not isinstance(a, (int, float)) or not math.isfinite(a)
-                       for a in value)):
+                or not all(numbers.is_number(a) and math.isfinite(a) for a in value)):
             raise UserError(f"expected a list of {length} numbers (simulation.dim = {dim}), "
                             f"got {show(value)}", source=source, key=key)
+        if not all(numbers.f32_number(a) for a in value):
+            raise UserError(f"expected a list of {length} numbers, each {numbers.F32_RANGE}, got "
+                            f"{show(value)}", source=source, key=key)
         return [float(a) for a in value]
     if p.kind in ("int", "float"):
         if p.lo is not None and (value < p.lo or (p.lo_open and value == p.lo)):
@@ -227,6 +228,7 @@ def resolve(raw: dict, source: str = "<config>") -> Config:
     _check_render(values, source)
     _derive(values, missing, given, source)
     _check_stability(values, source)
+    numbers.check_scene(values, source, missing)
     return Config(values=values, source=source, derived=missing)
 
 
@@ -243,7 +245,6 @@ def _check_scene(values: dict, source: str) -> None:
     from .scene import lattice_counts
 
     spacing = values["fluid"]["spacing"]
-    total = 0
     for i, b in enumerate(blocks):
         if any(lo >= hi for lo, hi in zip(b["lower"], b["upper"])):
             raise UserError(f"expected upper > lower on every axis, got lower {b['lower']}, upper "
@@ -263,22 +264,10 @@ def _check_scene(values: dict, source: str) -> None:
         if count == 0:
             raise UserError(f"holds no particles at fluid.spacing = {spacing}: expected a block at least "
                             f"one spacing wide on every axis", source=source, key=f"block.{i}")
-        total += count
-    if total >= 2**31:
-        raise UserError(f"{total:,} particles: expected fewer than 2^31 (Taichi indexes fields with 32-bit "
-                        f"integers); use a larger spacing", source=source, key="fluid.spacing")
     from . import emitters, obstacles
 
     obstacles.check(values["obstacle"], dom, source)
     emitters.check(values["emitter"], dom, source)
-    h = values["fluid"].get("smoothing_radius", defaults.derive_smoothing_radius(spacing))
-    cells = math.prod(max(1, math.ceil((hi - lo) / h)) for lo, hi in zip(lower, upper))
-    need = total * BYTES_PER_PARTICLE + cells * BYTES_PER_CELL
-    avail = _memory_bytes()
-    if avail and need > 0.8 * avail:
-        raise UserError(f"{total:,} particles and {cells:,} grid cells need about {need / 2**30:.1f} GiB, "
-                        f"more than this machine's {avail / 2**30:.1f} GiB: expected a larger spacing or "
-                        f"a smaller domain", source=source, key="fluid.spacing")
 
 
 def _check_render(values: dict, source: str) -> None:
@@ -288,13 +277,6 @@ def _check_render(values: dict, source: str) -> None:
             if render[name] % 2:
                 raise UserError(f"expected an even number of pixels (H.264 with yuv420p needs even frame "
                                 f"sizes), got {render[name]}", source=source, key=f"render.{name}")
-
-
-def _memory_bytes() -> int:
-    try:
-        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (ValueError, OSError, AttributeError):  # pragma: no cover (not POSIX)
-        return 0
 
 
 def _derive(values: dict, missing: set, given: set, source: str) -> None:

@@ -6,6 +6,7 @@ written to a temporary name and renamed into place. Ctrl-C is taken between step
 of a frame; a second Ctrl-C stops at once.
 """
 import math
+from collections.abc import Sequence
 import os
 import signal
 import sys
@@ -22,12 +23,30 @@ STATS_COLUMNS = ["frame", "step", "time", "kinetic_energy", "mean_density", "mea
 CHUNK_STEPS = 20  # steps between looks at Ctrl-C and the progress bar
 
 
-def frame_steps(cfg) -> list[int]:
-    """The step at which each output frame is taken: frame k at t = k / fps, the first at t = 0."""
+class FrameSchedule(Sequence):
+    """The step at which each output frame is taken: frame k at t = k / fps, the first at t = 0.
+    Computed per frame, never built as a list: a long run must not hold millions of them."""
+
+    def __init__(self, dt: float, steps: int, fps: float):
+        self.dt, self.steps, self.fps = dt, steps, fps
+        self.count = math.floor(steps * dt * fps + 1e-6) + 1
+
+    def __len__(self) -> int:
+        return self.count
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [self[i] for i in range(*k.indices(self.count))]
+        if k < 0:
+            k += self.count
+        if not 0 <= k < self.count:
+            raise IndexError(k)
+        return min(self.steps, round(k / (self.fps * self.dt)))
+
+
+def frame_steps(cfg) -> FrameSchedule:
     sim = cfg["simulation"]
-    dt, steps, fps = sim["dt"], sim["steps"], cfg["render"]["fps"]
-    count = math.floor(steps * dt * fps + 1e-6) + 1
-    return [min(steps, round(k / (fps * dt))) for k in range(count)]
+    return FrameSchedule(sim["dt"], sim["steps"], cfg["render"]["fps"])
 
 
 class Outputs:

@@ -277,7 +277,10 @@ def test_without_matplotlib_the_numbers_are_still_written(cases, tmp_path, monke
 @pytest.mark.parametrize("flags,message", [
     (["--solver", "nosuch"], "error: --solver: expected one of muller03"),
     (["--boundary", "nosuch"], "error: --boundary: expected one of reflect"),
-    (["--resolution", "2"], "error: --resolution: expected resolutions a/Δx of at least 4"),
+    (["--resolution", "2"], "error: --resolution: expected a resolution a/Δx ≥ 4"),
+    (["--resolution", "100000000"], "error: --resolution: expected a resolution a/Δx ≥ 4 and ≤ 2000"),
+    (["--until", "nan"], "error: --until: expected a dimensionless time T ≥ 0.001"),
+    (["--until", "inf"], "error: --until: expected a dimensionless time T ≥ 0.001"),
 ])
 def test_bad_flags_are_one_error_line(capsys, tmp_path, flags, message):
     from taichi_sph.cli import main

@@ -12,7 +12,8 @@ import json
 import math
 
 from ..errors import UserError
-from ..params import BY_KEY
+from ..numbers import MAX_STEPS, f32_number
+from ..params import BY_KEY, COLOR_FIELDS
 
 FORMAT = "taichi-sph-input"
 VERSION = 1
@@ -114,7 +115,9 @@ class Replay:
     def __init__(self, path: str, cfg):
         self.path = path
         header, self.frames = _read(path)
-        recorded, here = header["scene"], scene_fingerprint(cfg)
+        for number, frame in enumerate(self.frames, 2):
+            check_frame(frame, cfg, path, number)
+        recorded, here = header.get("scene"), scene_fingerprint(cfg)
         if recorded != here:
             key = _first_difference(recorded, here)
             raise UserError(f"recorded on another scene ({header.get('config')}): {key} differs; expected "
@@ -122,6 +125,8 @@ class Replay:
         self.total_steps = 0  # the step count at the end (a reset sets it back to zero)
         for frame in self.frames:
             self.total_steps = (0 if frame.get("reset") else self.total_steps) + frame["steps"]
+        if self.total_steps > MAX_STEPS:
+            raise UserError(f"{self.total_steps:,} steps in all: expected at most {MAX_STEPS:.0e}", source=path)
 
     def schedule(self, sim, outputs):
         """For runner.run: play each frame, then yield the step count (the runner takes no steps)."""
@@ -154,16 +159,66 @@ def _read(path: str):
     if records[0].get("version") != VERSION:
         raise UserError(f"expected version {VERSION} of the input recording format, got "
                         f"{records[0].get('version')}", source=path)
-    for number, frame in enumerate(records[1:], 2):
-        steps = frame.get("steps") if isinstance(frame, dict) else None
-        if not isinstance(steps, int) or steps < 0:
-            raise UserError(f"line {number}: expected a frame with a whole number of steps",
-                            source=path)
-        for key in frame.get("set", {}):
-            if key not in BY_KEY or not BY_KEY[key].live:
-                raise UserError(f"line {number}: expected a parameter that can change while running",
-                                source=path, key=key)
     return records[0], records[1:]
+
+
+def check_frame(frame, cfg, path: str, number: int) -> None:
+    """Every value of a recorded frame has the type and range the window writes, so that a corrupt
+    or hand-edited log is one error line, not a traceback in the middle of a replay."""
+    from ..config import check_value, show
+
+    def bad(what, key=None, value=None):
+        got = "" if value is None else f", got {show(value)}"
+        return UserError(f"line {number}: expected {what}{got}", source=path, key=key)
+
+    def number_list(value, length, key):
+        if not (isinstance(value, list) and len(value) == length and all(f32_number(a) for a in value)):
+            raise bad(f"a list of {length} finite numbers", key, value)
+
+    dim = cfg.dim
+    if not isinstance(frame, dict):
+        raise bad("a frame (a JSON object)")
+    steps = frame.get("steps")
+    if isinstance(steps, bool) or not isinstance(steps, int) or not 0 <= steps <= MAX_STEPS:
+        raise bad(f"a frame with a whole number of steps (0 to {MAX_STEPS:.0e})", "steps", steps)
+    changes = frame.get("set", {})
+    if not isinstance(changes, dict):
+        raise bad("a table of parameter changes", "set", changes)
+    for key, value in changes.items():
+        if key not in BY_KEY or not BY_KEY[key].live:
+            raise bad("a parameter that can change while running", key)
+        try:
+            check_value(BY_KEY[key], value, dim, path)
+        except UserError as e:
+            raise bad(e.detail.removeprefix("expected "), key) from None
+    for flag in ("reset", "emitters"):
+        if not isinstance(frame.get(flag, False), bool):
+            raise bad("true or false", flag, frame[flag])
+    mouse = frame.get("mouse")
+    if mouse is not None:
+        if not isinstance(mouse, dict):
+            raise bad("the mouse force (a JSON object)", "mouse", mouse)
+        for name in ("origin", "direction") if dim == 3 else ("origin",):
+            pair = mouse.get(name)
+            if not (isinstance(pair, list) and len(pair) == 2):
+                raise bad(f"two points of {dim} numbers (the frame's start and end)", f"mouse.{name}", pair)
+            for point in pair:
+                number_list(point, dim, f"mouse.{name}")
+        number_list(mouse.get("velocity"), dim, "mouse.velocity")
+        for name in ("mode", "radius", "strength", "damping"):
+            if not f32_number(mouse.get(name)):
+                raise bad("a finite number", f"mouse.{name}", mouse.get(name))
+    view = frame.get("view")
+    if view is not None:
+        if not isinstance(view, dict):
+            raise bad("the view settings (a JSON object)", "view", view)
+        if "camera" in view:
+            number_list(view["camera"], 3, "view.camera")
+        if "color_by" in view and view["color_by"] not in COLOR_FIELDS:
+            raise bad("one of " + ", ".join(COLOR_FIELDS), "view.color_by", view["color_by"])
+        scale = view.get("particle_scale", 1.0)
+        if not f32_number(scale) or scale <= 0:
+            raise bad("a positive number", "view.particle_scale", scale)
 
 
 def _first_difference(a, b, prefix="") -> str:

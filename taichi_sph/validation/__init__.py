@@ -9,10 +9,17 @@ import os
 import sys
 
 from ..errors import UserError
+from ..io import files
+from ..io.outdir import OutputDir
+from ..numbers import check_flag
 from . import plots, report
 from .suite import RESOLUTIONS, UNTIL_T, run_case
 
 NO_PLOTS = "matplotlib is not installed, so there are no plots (pip install -e '.[validate]')."
+# What `validate` writes into its folder.
+FILES = ("results.json", "report.md", "dam_break.png", "dam_break_convergence.png", "hydrostatic.png")
+MAX_RESOLUTION = 2000  # a/Δx: beyond it the 2D dam break alone holds millions of particles
+MAX_UNTIL_T = 1000.0  # the tank has long settled and the front long reached the wall
 QUICK_UNTIL_T = 3.8  # the error window T ≤ 3.3 and room for a fitted time shift of up to 0.5
 
 
@@ -39,21 +46,21 @@ def validate(out: str, solvers=None, boundaries=None, resolutions=RESOLUTIONS, u
              pairs=None) -> tuple[list, list]:
     """Run every (solver, boundary) case (or just `pairs` of them) and write report.md, results.json
     and the plots to `out`. Returns the cases run and a line for each that the config refused."""
-    from .. import runtime
-
     solvers = solvers or solver_names()
     boundaries = boundaries or boundary_names()
     _check(solvers, solver_names(), "--solver")
     _check(boundaries, boundary_names(), "--boundary")
-    if any(n < 4 for n in resolutions):
-        raise UserError(f"expected resolutions a/Δx of at least 4, got {list(resolutions)}",
-                        source="--resolution")
-    if until_T <= 0:
-        raise UserError(f"expected a positive T, got {until_T}", source="--until")
-    try:  # before minutes of simulation, not after
-        os.makedirs(out, exist_ok=True)
-    except OSError as e:
-        raise UserError(f"cannot create the output folder: {e.strerror}", source=out) from None
+    for n in resolutions:
+        check_flag(n, "--resolution", lo=4, hi=MAX_RESOLUTION, what="a resolution a/Δx")
+    check_flag(until_T, "--until", lo=1e-3, hi=MAX_UNTIL_T, what="a dimensionless time T")
+    # Owned and locked before minutes of simulation, not after (outdir.py).
+    with OutputDir(out, FILES, marker=("report.md", "results.json")):
+        return _validate(out, solvers, boundaries, resolutions, until_T, command, arch, log, pairs)
+
+
+def _validate(out, solvers, boundaries, resolutions, until_T, command, arch, log, pairs):
+    from .. import runtime
+
     runtime.init(arch)  # after the checks: bad flags get their one error line and nothing else
     cases, not_run = [], []
     for solver, boundary in pairs or [(s, b) for s in solvers for b in boundaries]:
@@ -77,10 +84,8 @@ def write(cases, out: str, command: str, log=print, not_run=()) -> list[str]:
         notes.append(NO_PLOTS)
         log(f"note: {NO_PLOTS}")
     note = "\n\n".join(notes)
-    with open(os.path.join(out, "results.json"), "w") as f:
-        f.write(report.results_json(cases))
-    with open(os.path.join(out, "report.md"), "w") as f:
-        f.write(report.markdown(cases, command, names, note))
+    files.write_text(os.path.join(out, "results.json"), report.results_json(cases))
+    files.write_text(os.path.join(out, "report.md"), report.markdown(cases, command, names, note))
     log("")
     for table in (report.front_table, report.scale_table, report.tank_table):
         log(table(cases) + "\n")
