@@ -133,6 +133,8 @@ def check_value(p: Param, value, dim: int, source: str, shown_key: str | None = 
     if p.kind == "int":
         if isinstance(value, bool) or not isinstance(value, int):
             raise bad()
+        if not -2**63 <= value < 2**63:  # TOML's integers, and numpy's
+            raise UserError(f"expected a 64-bit integer, got {value}", source=source, key=key)
     elif p.kind == "float":
         if not numbers.is_number(value) or not math.isfinite(value):
             raise bad()

@@ -118,26 +118,20 @@ def _check_scales(values: dict, source: str) -> None:
     """The products the solvers form (pressure, kinetic energy, accelerations) must stay finite in f32."""
     from . import defaults
 
-    fluid, sim = values["fluid"], values["simulation"]
+    fluid = values["fluid"]
     rho0 = fluid["rest_density"]
     speeds = [(f"block.{i}.velocity", math.hypot(*b["velocity"])) for i, b in enumerate(values["block"])]
     speeds += [(f"emitter.{i}.speed", e["speed"]) for i, e in enumerate(values["emitter"])]
     speeds.append(("simulation.gravity", defaults.reference_speed(values)))
-    scales = [("fluid.stiffness", fluid["stiffness"] * rho0, "the pressure scale k ρ0"),
-              ("fluid.viscosity", fluid["viscosity"] / max(fluid["smoothing_radius"], F32_TINY) ** 2,
+    # A solver may have no stiffness or viscosity of its own (pbf): then there is no such scale.
+    scales = [("fluid.stiffness", fluid.get("stiffness", 0.0) * rho0, "the pressure scale k ρ0"),
+              ("fluid.viscosity", fluid.get("viscosity", 0.0) / max(fluid["smoothing_radius"], F32_TINY) ** 2,
                "the viscous scale μ / h²")]
     scales += [(key, rho0 * v * v, "the kinetic scale ρ0 v²") for key, v in speeds]
     for key, scale, what in scales:
         if not math.isfinite(scale) or scale > SCALE_LIMIT:
             raise UserError(f"{what} is {scale:.3g}: expected a scene whose scales stay within 32-bit "
                             f"floats (below {SCALE_LIMIT:.0e})", source=source, key=key)
-    # A velocity that crosses the whole container in one step diverges at the first step.
-    extent = max(hi - lo for lo, hi in zip(values["domain"]["lower"], values["domain"]["upper"]))
-    for key, v in speeds:
-        if v * sim["dt"] > extent:
-            raise UserError(f"a speed of {v:.3g} m/s crosses the {extent:g} m container in one step of "
-                            f"{sim['dt']:.3g} s: expected a speed the time step can follow",
-                            source=source, key=key)
 
 
 def _check_work(values: dict, source: str) -> None:

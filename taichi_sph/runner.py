@@ -139,6 +139,13 @@ class StopRequests:
             raise Interrupted(self.signum)
 
     def __exit__(self, *exc):
+        if self.signum is not None:
+            # Stopped by a signal: the process is on its way out with 128 + the signal. Further ones
+            # are ignored until it has exited: the default handler (which Python's finalisation
+            # puts back in place of ours) would kill it with that signal instead.
+            for s in self._previous:
+                signal.signal(s, signal.SIG_IGN)
+            return
         for s, handler in self._previous.items():
             signal.signal(s, handler)
 

@@ -17,9 +17,16 @@ def _atomic(path: str, write):
     try:
         write(tmp)
         os.replace(tmp, path)  # a rename replaces a link standing at `path`, never its target
+    except OSError as e:
+        raise named(e, path) from None
     finally:
         if os.path.lexists(tmp):
             os.remove(tmp)
+
+
+def named(e: OSError, path: str) -> OSError:
+    """The error with the file it is about (a write's own error names none)."""
+    return e if e.filename is not None else OSError(e.errno, e.strerror, path)
 
 
 def write_json(path: str, data: dict):
@@ -60,7 +67,7 @@ class StatsWriter:
     cannot be written whole (a full disk) is cut off again, so the file always ends with a whole row."""
 
     def __init__(self, path: str, columns: list[str]):
-        self.columns = columns
+        self.columns, self.path = columns, path
         self._file = open_file(path, "wb", buffering=0)
         self._good = 0
         self._buffer = io.StringIO()
@@ -79,13 +86,13 @@ class StatsWriter:
         try:
             while data:
                 data = data[os.write(fd, data):]
-        except OSError:
+        except OSError as e:
             try:
                 os.ftruncate(fd, self._good)
                 os.lseek(fd, self._good, os.SEEK_SET)
             except OSError:
                 pass
-            raise
+            raise named(e, self.path) from None
         self._good = os.lseek(fd, 0, os.SEEK_CUR)
 
     def close(self):

@@ -207,10 +207,8 @@ class OutputDir:
         """Record that this run writes `path` (inside the folder), after checking no link is on the way."""
         path = os.path.join(os.path.realpath(os.path.dirname(path)), os.path.basename(path))
         rel = os.path.relpath(path, self.root)
-        if rel.startswith("..") or not self._inside(os.path.join(self.root, rel)):
-            raise OSError(errno.ELOOP, "outside the output folder (through a symbolic link)", path)
-        if os.path.islink(path):
-            raise OSError(errno.ELOOP, "is a symbolic link: refusing to write through it", path)
+        if rel.startswith("..") or not self._inside(os.path.join(self.root, rel)) or os.path.islink(path):
+            raise _link_error(path)
         rel = rel.replace(os.sep, "/")
         if rel not in self._written:
             os.makedirs(os.path.dirname(path), exist_ok=True)
@@ -243,8 +241,14 @@ def claim(path: str) -> str:
     if d is not None:
         return d.claim(path)
     if os.path.islink(path):
-        raise OSError(errno.ELOOP, "is a symbolic link: refusing to write through it", path)
+        raise _link_error(path)
     return path
+
+
+def _link_error(path: str) -> UserError:
+    """A link where a run writes: someone else's file may stand behind it. Bad input, exit 2."""
+    return UserError("a symbolic link stands where the run writes, or on the way there: expected to "
+                     "write only inside the output folder, never through a link", source=path)
 
 
 def _plain_file(path: str) -> bool:
