@@ -142,8 +142,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _positive(value, flag: str):
-    if value is not None and value < 1:
-        raise UserError(f"expected a positive integer, got {value}", source=flag)
+    from .numbers import MAX_STEPS, check_flag
+
+    check_flag(value, flag, lo=1, hi=MAX_STEPS, what="a positive integer")
 
 
 def _load(args):
@@ -172,6 +173,7 @@ def dispatch(args) -> int:
 
         _positive(args.steps, "--steps")
         _positive(args.repeat, "--repeat")
+        _positive(max(args.warmup, 1), "--warmup")
         cfg = _load(args)
         return bench(cfg, arch=_arch(args, cfg), steps=args.steps, warmup=max(args.warmup, 1),
                      as_json=args.json, profile=args.profile, repeat=args.repeat)

@@ -15,12 +15,12 @@ import signal
 import subprocess
 import sys
 import time
-import tomllib
 
 import numpy as np
 import pytest
 
 from taichi_sph import config, numbers
+from taichi_sph.config import tomllib  # tomli on Python 3.10
 from taichi_sph.cli import main
 from taichi_sph.errors import UserError
 from taichi_sph.gui.replay import FORMAT, VERSION, Replay, scene_fingerprint
@@ -371,6 +371,20 @@ def test_batch_never_writes_a_run_log_through_a_link(tmp_path):
     assert victim.read_text() == "precious"
 
 
+@pytest.mark.parametrize("kind", ["foreign file", "link"])
+def test_view_record_never_overwrites_a_file_it_did_not_write(tmp_path, kind):
+    victim = tmp_path / "victim.mp4"
+    victim.write_text("precious")
+    target = tmp_path / "take.mp4"
+    if kind == "link":
+        target.symlink_to(victim)
+    else:
+        target.write_text("precious")
+    line = error_line(taichi_sph("view", tiny_scene(tmp_path), "--record", target, timeout=60))
+    assert "--record" in line and ("symbolic link" if kind == "link" else "no taichi-sph run wrote") in line
+    assert victim.read_text() == "precious" and target.read_text() == "precious"
+
+
 def test_a_second_run_into_the_same_folder_is_refused_naming_the_first(tmp_path):
     scene = tiny_scene(tmp_path, simulation__duration=60.0)
     out = tmp_path / "out"
@@ -408,6 +422,43 @@ def test_repeated_signals_do_not_cut_the_shutdown_short(tmp_path):
     frames = whole_rows(out / "stats.csv")
     info = video_info(out / "video.mp4")
     assert info["frames"] == len(frames) == summary["frames"] and not info["decode_errors"]
+
+
+def test_the_window_loop_stops_on_a_signal_and_signals_in_its_shutdown_change_nothing(tmp_path):
+    from types import SimpleNamespace
+
+    from taichi_sph.gui.app import App
+
+    closed = []
+    app = App.__new__(App)  # the loop alone: no window, no Vulkan
+    app.window = SimpleNamespace(running=True)
+    app.frames = app.last_steps = 0
+    app.max_frames, app.diverged, app.input_log = None, False, None
+    app.values = {"simulation.dt": 1e-3}
+    app.timing = SimpleNamespace(frame=lambda *a: None, summary=lambda n: "timing")
+    app.sim = SimpleNamespace(n=1, state=lambda: {"x": np.zeros((1, 2))})
+    app.save_state = str(tmp_path / "state.npz")
+
+    def frame():  # the user presses Ctrl-C twice during the second frame
+        if app.frames == 1:
+            os.kill(os.getpid(), signal.SIGINT)
+            os.kill(os.getpid(), signal.SIGINT)
+        return True
+
+    def stop():  # and SIGTERM and Ctrl-C again while the recording closes
+        os.kill(os.getpid(), signal.SIGTERM)
+        os.kill(os.getpid(), signal.SIGINT)
+        closed.append(True)
+
+    app.frame, app.recorder = frame, SimpleNamespace(stop=stop)
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        assert app.run() == 128 + signal.SIGINT
+    finally:
+        for s, h in handlers.items():
+            signal.signal(s, h)
+    assert closed == [True] and app.frames == 1
+    assert np.load(tmp_path / "state.npz")["x"].shape == (1, 2)
 
 
 # --- the disk: full, read-only, unwritable; and memory -----------------------------------------------

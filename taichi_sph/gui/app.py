@@ -59,14 +59,15 @@ def view(cfg, arch: str, max_frames: int | None = None, save_state: str | None =
         folder = os.path.dirname(os.path.abspath(path)) if path else None
         if folder and not (os.path.isdir(folder) and os.access(folder, os.W_OK)):
             raise UserError(f"cannot write {path}: expected an existing, writable folder", source=flag)
-    if not has_display():
-        raise WindowUnavailable("no display (neither DISPLAY nor WAYLAND_DISPLAY is set): expected a "
-                                "desktop session; `taichi-sph run CONFIG` works without one",
-                                source="view")
-    # The recording's folder is owned as a run's is (outdir.py): locked, no links, nothing clobbered.
+    # The recording's folder is owned as a run's is (outdir.py): locked, no links, nothing clobbered;
+    # a folder refused is bad input, found before the window is tried.
     owned = (OutputDir(os.path.dirname(record) or ".", (os.path.basename(record),), flag="--record",
                        clear=False) if record else contextlib.nullcontext())
     with owned:
+        if not has_display():
+            raise WindowUnavailable("no display (neither DISPLAY nor WAYLAND_DISPLAY is set): expected a "
+                                    "desktop session; `taichi-sph run CONFIG` works without one",
+                                    source="view")
         runtime.init(arch)
         ensure_runtime_dir()
         app = App(cfg, max_frames=max_frames, save_state=save_state, record=record,
