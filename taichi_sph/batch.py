@@ -172,8 +172,17 @@ def batch(path: str, out: str | None, jobs: int = 1, shard: str | None = None, a
     default_root = None if out else "output"
     out = out or os.path.join("output", Path(path).stem)
     # The sweep's folder keeps its runs (a sweep resumes); each run's worker owns its own folder.
-    with OutputDir(out, ("summary.csv",), default_root=default_root, clear=False):
+    with OutputDir(out, ("summary.csv",), default_root=default_root, clear=False, marker=_sweep_folder):
         return _batch(sweep, path, out, jobs, shard_index, shard_count, arch, quiet)
+
+
+def _sweep_folder(folder: str) -> bool:
+    """A sweep's folder from before folders kept a manifest: its summary.csv is one of ours."""
+    try:
+        with open(os.path.join(folder, "summary.csv")) as f:
+            return f.readline().startswith("name,status,")
+    except (OSError, UnicodeDecodeError):
+        return False
 
 
 def _batch(sweep, path, out, jobs, shard_index, shard_count, arch, quiet) -> int:

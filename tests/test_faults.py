@@ -332,6 +332,21 @@ def test_a_folder_holding_a_file_no_run_wrote_is_refused(tmp_path, capsys):
     assert (out / "video.mp4").read_text() == "the user's"
 
 
+def test_a_folder_from_before_manifests_is_adopted_only_by_its_marker(tmp_path):
+    from taichi_sph.runner import RUN_FILES
+
+    out = tmp_path / "old"
+    out.mkdir()
+    for name in ("config.toml", "video.mp4", "notes.txt"):
+        (out / name).write_text("old")
+    with pytest.raises(UserError, match="no taichi-sph run wrote it"):  # no summary.json: not a run's
+        outdir.OutputDir(str(out), RUN_FILES, marker=("config.toml", "summary.json")).open()
+    (out / "summary.json").write_text("{}")
+    with outdir.OutputDir(str(out), RUN_FILES, marker=("config.toml", "summary.json")):
+        pass
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["notes.txt"]
+
+
 @pytest.mark.parametrize("link", ["summary.json", "stats.csv", "frames"])
 def test_a_link_in_the_output_folder_is_never_written_through(tmp_path, capsys, link):
     victim = tmp_path / "victim"

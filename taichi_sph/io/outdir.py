@@ -60,13 +60,13 @@ class OutputDir:
     e.g. "frames/frame_*.png"); any of them already there that no run of ours wrote is refused.
     `default_root`: for a default folder, the folder it must lie inside (e.g. "output").
     `clear`: remove what an earlier run of ours wrote here (a sweep's folder keeps its runs).
-    `marker`: files that, all present, show a folder written before runs kept a manifest; its claimed
-    files then count as ours."""
+    `marker`: files that, all present, show a folder written before runs kept a manifest (or a
+    function of the folder saying so); its claimed files then count as ours."""
 
     def __init__(self, path: str, claims=(), default_root: str | None = None, flag: str = "--out",
                  clear: bool = True, marker=()):
         self.given, self.flag, self.claims, self.clear = path, flag, tuple(claims), clear
-        self.marker = tuple(marker)
+        self.marker = marker if callable(marker) else tuple(marker)
         self.default_root = default_root
         self.root = None
         self._lock = self._manifest = None
@@ -143,9 +143,11 @@ class OutputDir:
         return {n for n in names if n and not os.path.isabs(n) and ".." not in n.split("/")}
 
     def _legacy(self) -> set[str]:
-        if not self.marker or not all(_plain_file(os.path.join(self.root, m)) for m in self.marker):
-            return set()
-        return set(self._existing())
+        if callable(self.marker):
+            ours = self.marker(self.root)
+        else:
+            ours = bool(self.marker) and all(_plain_file(os.path.join(self.root, m)) for m in self.marker)
+        return set(self._existing()) if ours else set()
 
     def _existing(self):
         """The claimed names present in the folder (relative, '/'-separated), links included."""
