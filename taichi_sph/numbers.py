@@ -25,6 +25,7 @@ MAX_PARTICLES = 2**31 - 1  # Taichi indexes fields with 32-bit integers
 # Positions are f32: the spacing must be a hundred f32 steps at the largest coordinate, or neighbours
 # cannot be told apart, nor a step's motion resolved.
 MIN_SPACING_RESOLUTION = 1e2 * F32_EPS
+MAX_SUPPORT = 10  # the kernel's support h in spacings (2 by default; SPH uses about 1.2 to 4)
 # Rough device memory per particle (fields of the core, a solver and the grid) and per grid cell,
 # used to refuse scenes that cannot fit before Taichi fails to allocate them.
 BYTES_PER_PARTICLE = 400
@@ -107,6 +108,10 @@ def _check_resolution(values: dict, source: str) -> None:
                         f"least {MIN_SPACING_RESOLUTION * reach:.3g} m, or a domain nearer the origin",
                         source=source, key="fluid.spacing")
     h = values["fluid"]["smoothing_radius"]
+    if h > MAX_SUPPORT * spacing:
+        raise UserError(f"{h:g} m is {h / spacing:.3g} spacings: expected at most {MAX_SUPPORT} × fluid.spacing "
+                        f"(a kernel that wide holds no meaning at this resolution, and its lattice sums "
+                        f"and neighbour lists grow without bound)", source=source, key="fluid.smoothing_radius")
     mass = values["fluid"]["rest_density"] * spacing ** len(dom["lower"])
     if mass < 1e6 * F32_TINY or h ** len(dom["lower"]) < 1e6 * F32_TINY:
         raise UserError(f"a particle of {mass:.3g} kg (ρ0 · Δx^dim) with a support of h = {h:.3g} m is too "

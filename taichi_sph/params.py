@@ -153,7 +153,7 @@ PARAMS: list[Param] = [
       lo=0.0, hi=1.0, live=True, slider=(0.0, 1.0)),
     P("pbf.scorr_k", "float", 0.1,
       "k of the artificial pressure s_corr = −k (W(r)/W(Δq))^n, as the compression it stands for",
-      lo=0.0, live=True, slider=(0.0, 0.5)),
+      lo=0.0, hi=1.0, live=True, slider=(0.0, 0.5)),
     P("pbf.scorr_n", "int", 4, "n of the artificial pressure", lo=1, hi=8),
     P("pbf.scorr_dq", "float", 0.2, "Δq of the artificial pressure, as a fraction of h", lo=0.0,
       lo_open=True, hi=1.0, hi_open=True),

@@ -216,6 +216,35 @@ def test_numbers_the_f32_fields_cannot_hold_are_refused_naming_the_key(overrides
     assert e.value.key == key and fragment in str(e.value), str(e.value)
 
 
+@pytest.mark.parametrize("solver,key,value", [
+    ("muller03", "fluid.rest_density", 1e20), ("muller03", "fluid.smoothing_radius", 0.2),
+    ("pbf", "pbf.relaxation", 1e30)])
+def test_extreme_values_that_resolve_also_start(solver, key, value):
+    """`check` ok means `run` starts: a few of the sweep's clean extremes, stepped. (All 57 were, once,
+    by hand: a support of 1e30 m and pbf.scorr_k = 1e30 failed, and are refused now.)"""
+    from taichi_sph.simulation import Simulation
+
+    raw = copy.deepcopy(BASE)
+    raw["simulation"]["solver"] = solver
+    section, name = key.split(".")
+    raw.setdefault(section, {})[name] = value
+    sim = Simulation(config.resolve(raw, "scene.toml"))
+    sim.advance(3)
+    stats = sim.check()
+    assert sim.step_count == 3 and math.isfinite(stats["max_speed"])
+
+
+@pytest.mark.parametrize("key,value", [("fluid.smoothing_radius", 1e30), ("pbf.scorr_k", 1e30)])
+def test_values_that_resolved_but_could_not_start_are_refused(key, value):
+    raw = copy.deepcopy(BASE)
+    raw["simulation"]["solver"] = "pbf"
+    section, name = key.split(".")
+    raw[section] = {**raw.get(section, {}), name: value}
+    with pytest.raises(UserError) as e:
+        config.resolve(raw, "scene.toml")
+    assert e.value.key == key
+
+
 def test_an_emitter_counts_in_the_memory_check():
     raw = copy.deepcopy(BASE)
     raw["emitter"][0]["rate"] = 1e15  # capacity derived: 1e15 × 0.5 s
