@@ -20,6 +20,7 @@ import csv
 import io
 import itertools
 import json
+import math
 import os
 import signal
 import subprocess
@@ -33,6 +34,7 @@ from .errors import UserError
 from .io import files
 from .progress import Progress
 from .io.outdir import OutputDir, check_name, open_file
+from .numbers import MAX_RUNS
 from .runner import StopRequests
 
 SWEEP_KEYS = ("base", "set", "sweep")
@@ -89,6 +91,10 @@ def load_sweep(path: str) -> Sweep:
         if key in fixed:
             raise UserError("is both in [set] and in [sweep]: expected one of them", source=path,
                             key=f"sweep.{key}")
+    count = math.prod(len(v) for v in axes.values())
+    if count > MAX_RUNS:
+        raise UserError(f"{count:,} runs (the product of the lists' lengths): expected at most {MAX_RUNS:,}",
+                        source=path, key="sweep")
     base_raw = config.read_toml(base_path)
     keys = list(axes)
     names = _short_names(keys)
@@ -203,12 +209,12 @@ def _batch(sweep, path, out, jobs, shard_index, shard_count, arch, quiet) -> int
         nonlocal work, sim_time
         summary = _read_summary(run, out)
         status = summary.get("status", "failed") if summary else "failed"
-        results[run.name] = status if rc in (0, 3, 130, 143) else f"failed (exit {rc})"
+        results[run.name] = status if rc in (0, 3, 129, 130, 143) else f"failed (exit {rc})"
         work += summary.get("particles", 0) * summary.get("steps", 0)
         sim_time += summary.get("sim_time", 0.0)
         wall = time.perf_counter() - started_at[run.name]
         progress.message(f"[{len(results)}/{len(todo)}] {run.name}: {results[run.name]} ({wall:.1f} s)"
-                         + ("" if rc in (0, 130, 143) else f", see {os.path.join(run.dir(out), 'run.log')}"))
+                         + ("" if rc in (0, 129, 130, 143) else f", see {os.path.join(run.dir(out), 'run.log')}"))
         write_summary(sweep, out, running, results)
 
     with StopRequests() as stop:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -126,6 +127,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # Whoever read our stdout went away (`check ... | head`): say nothing, and let the exit not
+        # try to flush into the closed pipe either.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
     except ResourceError as e:
         print(f"error: {e}", file=sys.stderr)
         return RESOURCE_EXIT
@@ -167,6 +173,7 @@ def dispatch(args) -> int:
     if args.command == "check":
         cfg = _load(args)
         sys.stdout.write(cfg.to_toml())
+        sys.stdout.flush()  # here, where a closed pipe is caught, not at exit
         return 0
     if args.command == "bench":
         from .bench import bench

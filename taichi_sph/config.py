@@ -64,6 +64,11 @@ def read_toml(path: str | os.PathLike) -> dict:
         raise UserError("is not UTF-8 text, expected a TOML file", source=path) from None
     except tomllib.TOMLDecodeError as e:
         raise UserError(f"invalid TOML: {e}", source=path) from None
+    except RecursionError:
+        raise UserError(NESTED_TOO_DEEPLY, source=path) from None
+
+
+NESTED_TOO_DEEPLY = "arrays or tables nested too deeply: expected a scene's TOML"
 
 
 def parse_override(text: str, source: str = "--set") -> tuple[str, object]:
@@ -76,6 +81,8 @@ def parse_override(text: str, source: str = "--set") -> tuple[str, object]:
         return key, raw
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
+    except RecursionError:
+        raise UserError(NESTED_TOO_DEEPLY, source=source, key=key) from None
     except tomllib.TOMLDecodeError:
         if not word:
             raise UserError(f"cannot parse {raw!r} as a TOML value", source=source, key=key) from None
@@ -168,14 +175,17 @@ def check_value(p: Param, value, dim: int, source: str, shown_key: str | None = 
     return value
 
 
-def show(value) -> str:
+def show(value, limit: int = 80) -> str:
+    """A value as an error message quotes it: one short line, however long the value."""
     if isinstance(value, str):
-        return f'"{value}"'
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, dict):
-        return "a table"
-    return repr(value)
+        text = f'"{value}"'
+    elif isinstance(value, bool):
+        text = "true" if value else "false"
+    elif isinstance(value, dict):
+        text = "a table"
+    else:
+        text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def resolve(raw: dict, source: str = "<config>") -> Config:

@@ -21,6 +21,7 @@ SCALE_LIMIT = 1e30
 MAX_STEPS = 10**10  # more could not finish in any sensible time (about a year at 300 steps/s)
 MAX_FRAMES = 10**8
 MAX_CONFIG_BYTES = 4 * 2**20  # a scene or sweep file; real ones are a few kB
+MAX_RUNS = 100_000  # runs in one sweep: each is a process and a folder
 MAX_PARTICLES = 2**31 - 1  # Taichi indexes fields with 32-bit integers
 # Positions are f32: the spacing must be a hundred f32 steps at the largest coordinate, or neighbours
 # cannot be told apart, nor a step's motion resolved.
@@ -69,8 +70,8 @@ def read_limited(path: str, limit: int = MAX_CONFIG_BYTES) -> bytes:
     with open(path, "rb") as f:
         data = f.read(limit + 1)
     if len(data) > limit:
-        raise UserError(f"is larger than {limit // 2**20} MiB: expected a TOML file (a scene or a sweep is "
-                        f"a few kB)", source=path)
+        raise UserError(f"is larger than {limit // 2**20} MiB: expected a file of taichi-sph's (a scene or a "
+                        f"sweep is a few kB)", source=path)
     return data
 
 

@@ -109,12 +109,13 @@ class Outputs:
 
 
 class StopRequests:
-    """SIGINT (Ctrl-C) and SIGTERM (a cluster's time limit) ask the run to stop at the next safe point;
+    """SIGINT (Ctrl-C), SIGTERM (a cluster's time limit) and SIGHUP (the terminal closed) ask the run
+    to stop at the next safe point;
     the same signal a second time stops it at once, but only once: from `shield()` on (the shutdown
     that writes the outputs), any number of further signals are only noted, so they cannot cut short
     the summary, the final state or the MP4's index."""
 
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+    SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
     def __enter__(self):
         self.signum = None

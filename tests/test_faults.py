@@ -271,6 +271,54 @@ def test_a_config_file_larger_than_a_few_mb_is_refused(tmp_path):
             config.read_toml(path)
 
 
+def test_nesting_too_deep_for_the_parser_is_one_error_line(tmp_path):
+    deep = tmp_path / "deep.toml"
+    deep.write_text("v = " + "[" * 100000 + "]" * 100000 + "\n")
+    with pytest.raises(UserError, match="nested too deeply"):
+        config.read_toml(deep)
+    scene = tmp_path / "scene.toml"
+    scene.write_text(_toml(BASE))
+    with pytest.raises(UserError, match="nested too deeply"):
+        config.load(scene, ["fluid.spacing=" + "[" * 50000 + "]" * 50000])
+
+
+def test_an_error_quotes_a_long_value_in_one_short_line(tmp_path):
+    scene = tmp_path / "scene.toml"
+    scene.write_text(_toml(BASE))
+    with pytest.raises(UserError) as e:
+        config.load(scene, ["simulation.gravity=[" + ", ".join(["1.0"] * 100000) + "]"])
+    assert len(str(e.value)) < 300
+
+
+def test_a_sweep_of_too_many_runs_is_refused_before_any_is_resolved(tmp_path):
+    from taichi_sph.batch import load_sweep
+
+    (tmp_path / "scene.toml").write_text(_toml(BASE))
+    axes = "\n".join(f'"fluid.viscosity" = {list(range(1, 100))}'.replace("fluid.viscosity", k)
+                     for k in ("fluid.viscosity", "boundary.restitution", "render.fps", "fluid.stiffness"))
+    (tmp_path / "sweep.toml").write_text(f'base = "scene.toml"\n[sweep]\n{axes}\n')
+    start = time.perf_counter()
+    with pytest.raises(UserError, match="96,059,601 runs"):
+        load_sweep(str(tmp_path / "sweep.toml"))
+    assert time.perf_counter() - start < 5
+
+
+def test_a_replay_log_without_end_is_refused(tmp_path):
+    cfg = config.resolve(copy.deepcopy(BASE), "scene.toml")
+    with pytest.raises(UserError, match="larger than 256 MiB"):
+        Replay("/dev/zero", cfg)
+
+
+def test_check_into_a_closed_pipe_ends_quietly(tmp_path):
+    scene = tmp_path / "scene.toml"
+    scene.write_text(_toml(BASE))
+    proc = subprocess.Popen([sys.executable, "-m", "taichi_sph", "check", str(scene)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()  # the reader is gone before the first byte
+    stderr = proc.stderr.read().decode()
+    assert proc.wait(timeout=60) == 128 + signal.SIGPIPE and stderr == "", stderr
+
+
 CHECK_AND_RUN = [["--set", "block.0.velocity=[1e39, 0]"], ["--set", "simulation.duration=1e9"],
                  ["--set", "emitter.0.rate=1e15"], ["--set", "block=3"]]
 
@@ -447,7 +495,8 @@ def test_a_second_run_into_the_same_folder_is_refused_naming_the_first(tmp_path)
 
 
 # --- signals -----------------------------------------------------------------------------------------
-def test_repeated_signals_do_not_cut_the_shutdown_short(tmp_path):
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
+def test_repeated_signals_do_not_cut_the_shutdown_short(tmp_path, signum):
     scene = tiny_scene(tmp_path, simulation__duration=60.0)
     out = tmp_path / "out"
     proc = popen("run", scene, "--out", out, "--quiet")
@@ -455,10 +504,10 @@ def test_repeated_signals_do_not_cut_the_shutdown_short(tmp_path):
     for _ in range(40):  # the first asks to stop; the rest land in the shutdown, however long it is
         if proc.poll() is not None:
             break
-        proc.send_signal(signal.SIGTERM)
+        proc.send_signal(signum)
         time.sleep(0.005)
     _, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 128 + signal.SIGTERM and "Traceback" not in stderr, stderr
+    assert proc.returncode == 128 + signum and "Traceback" not in stderr, stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "interrupted"
     final = np.load(out / "final_state.npz")

@@ -12,7 +12,7 @@ import json
 import math
 
 from ..errors import UserError
-from ..numbers import MAX_STEPS, f32_number
+from ..numbers import MAX_STEPS, f32_number, read_limited
 from ..params import BY_KEY, COLOR_FIELDS
 
 FORMAT = "taichi-sph-input"
@@ -20,6 +20,7 @@ VERSION = 1
 # What must match between the recorded scene and the replayed one (render and output may differ).
 SCENE_SECTIONS = ("simulation", "fluid", "domain", "boundary", "block")
 NOT_SCENE = {"simulation.arch", "simulation.steps", "simulation.duration"}
+MAX_REPLAY_BYTES = 256 * 2**20  # about 20 hours of a session at 60 frames per second
 
 
 def scene_fingerprint(cfg) -> dict:
@@ -141,8 +142,8 @@ class Replay:
 
 def _read(path: str):
     try:
-        with open(path) as f:
-            lines = [line for line in f if line.strip()]
+        text = read_limited(path, MAX_REPLAY_BYTES).decode("utf-8")
+        lines = [line for line in text.splitlines() if line.strip()]
     except FileNotFoundError:
         raise UserError("no such file", source=path) from None
     except (OSError, UnicodeDecodeError) as e:
@@ -151,7 +152,7 @@ def _read(path: str):
     for number, line in enumerate(lines, 1):
         try:
             records.append(json.loads(line))
-        except json.JSONDecodeError:
+        except (json.JSONDecodeError, RecursionError):
             raise UserError(f"line {number} is not JSON: expected a taichi-sph input recording",
                             source=path) from None
     if not records or not isinstance(records[0], dict) or records[0].get("format") != FORMAT:
