@@ -494,6 +494,16 @@ def test_a_second_run_into_the_same_folder_is_refused_naming_the_first(tmp_path)
     config.resolve(tomllib.loads((out / "config.toml").read_text()))  # one run's, whole
 
 
+def test_a_second_sweep_into_the_same_folder_is_refused_naming_the_first(tmp_path):
+    (tmp_path / "scene.toml").write_text(tiny_2d(simulation__duration=0.1, output__video=False))
+    (tmp_path / "sweep.toml").write_text('base = "scene.toml"\n[sweep]\n"fluid.viscosity" = [2.0]\n')
+    with outdir.OutputDir(str(tmp_path / "out"), ("summary.csv",), clear=False):  # the first sweep
+        line = error_line(taichi_sph("batch", tmp_path / "sweep.toml", "--out", tmp_path / "out",
+                                     timeout=60))
+    assert f"another run (process {os.getpid()})" in line
+    assert not (tmp_path / "out" / "viscosity=2").exists()
+
+
 # --- signals -----------------------------------------------------------------------------------------
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
 def test_repeated_signals_do_not_cut_the_shutdown_short(tmp_path, signum):

@@ -214,8 +214,11 @@ class OutputDir:
         rel = rel.replace(os.sep, "/")
         if rel not in self._written:
             os.makedirs(os.path.dirname(path), exist_ok=True)
+            try:
+                os.write(self._manifest, (rel + "\n").encode())
+            except OSError as e:  # a full disk: name the file, as every write's error does
+                raise OSError(e.errno, e.strerror, os.path.join(self.root, MANIFEST_NAME)) from None
             self._written.add(rel)
-            os.write(self._manifest, (rel + "\n").encode())
         return path
 
     def close(self):
