@@ -10,8 +10,7 @@ import signal
 import sys
 from pathlib import Path
 
-from .errors import (RESOURCE_EXIT, Diverged, Interrupted, ResourceError, UserError, is_allocation_failure,
-                     resource_text)
+from .errors import RESOURCE_EXIT, Diverged, Interrupted, UserError, is_allocation_failure, resource_text
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_CONFIG = "configs/dam_break_2d.toml"
@@ -132,9 +131,6 @@ def main(argv: list[str] | None = None) -> int:
         # try to flush into the closed pipe either.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 128 + signal.SIGPIPE
-    except ResourceError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return RESOURCE_EXIT
     except (OSError, MemoryError) as e:
         # A full disk, a lost permission, a read-only file system, no memory: the README's exit 4.
         print(f"error: {resource_text(e)}", file=sys.stderr)

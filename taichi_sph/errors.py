@@ -32,14 +32,9 @@ class Interrupted(Exception):
         super().__init__(signal.Signals(signum).name)
 
 
-class ResourceError(Exception):
-    """The machine refused: a file could not be written (a full disk, a lost permission, a read-only
-    file system) or memory could not be allocated. Exit 4, one `error:` line naming the file."""
-
-    exit_code = 4
-
-
-RESOURCE_EXIT = ResourceError.exit_code
+# The machine refused: a file could not be written (a full disk, a lost permission, a read-only file
+# system) or memory could not be allocated. One `error:` line naming the file (resource_text).
+RESOURCE_EXIT = 4
 
 
 def resource_text(e: BaseException) -> str:

@@ -33,16 +33,6 @@ def _within(path: str, root: str) -> bool:
     return os.path.commonpath([path, root]) == root
 
 
-def name_max(folder: str) -> int:
-    """The longest file name the file system of `folder` (or the nearest existing parent) takes."""
-    while folder and not os.path.isdir(folder):
-        folder = os.path.dirname(folder)
-    try:
-        return os.pathconf(folder or ".", "PC_NAME_MAX")
-    except (OSError, ValueError):
-        return NAME_MAX
-
-
 def check_name(name: str, source: str, key: str) -> None:
     """A file or folder name that the file system can hold: one component, not too long."""
     if not name or name in (".", "..") or os.sep in name or "\0" in name:
@@ -201,10 +191,6 @@ class OutputDir:
         return not rel.startswith("..")
 
     # --- writing --------------------------------------------------------------------------------
-    def path(self, rel: str) -> str:
-        """The path of `rel` inside the folder, claimed: its folders made, no link on the way."""
-        return self.claim(os.path.join(self.root, rel))
-
     def claim(self, path: str) -> str:
         """Record that this run writes `path` (inside the folder), after checking no link is on the way."""
         path = os.path.join(os.path.realpath(os.path.dirname(path)), os.path.basename(path))
