@@ -6,12 +6,12 @@ written to a temporary name and renamed into place. Ctrl-C is taken between step
 of a frame; a second Ctrl-C stops at once.
 """
 import math
-from collections.abc import Sequence
 import os
 import signal
 import sys
 import threading
 import time
+from collections.abc import Sequence
 
 from .errors import Diverged, Interrupted, resource_text
 from .io import files
@@ -110,10 +110,9 @@ class Outputs:
 
 class StopRequests:
     """SIGINT (Ctrl-C), SIGTERM (a cluster's time limit) and SIGHUP (the terminal closed) ask the run
-    to stop at the next safe point;
-    the same signal a second time stops it at once, but only once: from `shield()` on (the shutdown
-    that writes the outputs), any number of further signals are only noted, so they cannot cut short
-    the summary, the final state or the MP4's index."""
+    to stop at the next safe point; a second signal stops it at once, but only once: from `shield()`
+    on (the shutdown that writes the outputs), any number of further signals are only noted, so they
+    cannot cut short the summary, the final state or the MP4's index."""
 
     SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
