@@ -6,9 +6,10 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 
-from .errors import Diverged, Interrupted, UserError
+from .errors import RESOURCE_EXIT, Diverged, Interrupted, UserError, is_allocation_failure, resource_text
 from .paths import DEFAULT_CONFIG, find_config
 
 
@@ -115,11 +116,27 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # Whoever read our stdout went away (`check ... | head`): say nothing, and let the exit not
+        # try to flush into the closed pipe either.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
+    except (OSError, MemoryError) as e:
+        # A full disk, a lost permission, a read-only file system, no memory: the README's exit 4.
+        print(f"error: {resource_text(e)}", file=sys.stderr)
+        return RESOURCE_EXIT
+    except RuntimeError as e:
+        if not is_allocation_failure(e):
+            raise
+        print(f"error: {resource_text(MemoryError())} (Taichi: {str(e).splitlines()[0][:200]})",
+              file=sys.stderr)
+        return RESOURCE_EXIT
 
 
 def _positive(value, flag: str):
-    if value is not None and value < 1:
-        raise UserError(f"expected a positive integer, got {value}", source=flag)
+    from .numbers import MAX_STEPS, check_flag
+
+    check_flag(value, flag, lo=1, hi=MAX_STEPS, what="a positive integer")
 
 
 def _load(args):
@@ -142,12 +159,14 @@ def dispatch(args) -> int:
     if args.command == "check":
         cfg = _load(args)
         sys.stdout.write(cfg.to_toml())
+        sys.stdout.flush()  # here, where a closed pipe is caught, not at exit
         return 0
     if args.command == "bench":
         from .bench import bench
 
         _positive(args.steps, "--steps")
         _positive(args.repeat, "--repeat")
+        _positive(max(args.warmup, 1), "--warmup")
         cfg = _load(args)
         return bench(cfg, arch=_arch(args, cfg), steps=args.steps, warmup=max(args.warmup, 1),
                      as_json=args.json, profile=args.profile, repeat=args.repeat)
@@ -156,6 +175,7 @@ def dispatch(args) -> int:
         from .runner import run
 
         out = args.out or os.path.join("output", cfg.name)
+        default_root = None if args.out else "output"
         source = None
         if args.replay:
             from .gui.replay import Replay
@@ -163,7 +183,8 @@ def dispatch(args) -> int:
             if args.steps is not None:
                 raise UserError("expected --steps or --replay, not both", source="--replay")
             source = Replay(args.replay, cfg)
-        return run(cfg, out, arch=_arch(args, cfg), quiet=args.quiet, source=source)
+        return run(cfg, out, arch=_arch(args, cfg), quiet=args.quiet, source=source,
+                   default_root=default_root)
     if args.command == "view":
         from .gui.app import view
 
