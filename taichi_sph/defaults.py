@@ -184,8 +184,8 @@ def derive_dfsph(config: dict, missing: set) -> None:
 # FLIP's pressure is a global solve, so its step is bound by advection alone: how many cells a particle
 # may cross per step before the transfers and the once-a-step separation miss the flow. FLIP_CFL is the
 # derived step's CFL number (v_ref Δt / h, h being the cell). Measured on the 2D dam break (10k, APIC),
-# mean compression over 3 s / worst frame: CFL 0.7 (1/300 s) 0.24% / 0.39%, 1.6 (1/180 s) 0.59% /
-# 0.93%, 2.4 (1/120 s) 1.45% / 2.7%. FLIP_MAX_CFL is where it stops looking right (measured below).
+# mean compression over 3 s / worst frame: CFL 1.6 (5.6 ms) 0.59% / 1.1%, 2.4 (8.4 ms) 1.1% / 2.4%,
+# 4 (14 ms) 2.3% / 5.4%, all stable. FLIP_MAX_CFL is where the worst frame passes 5%.
 FLIP_CFL = 1.6
 FLIP_MAX_CFL = 4.0
 
@@ -197,9 +197,12 @@ def flip_stability_bound(config: dict) -> tuple[float, str]:
 
 
 def derive_flip(config: dict, missing: set) -> None:
+    # Not snapped to 1/(60 n) s as pbf's and dfsph's are: FLIP's flow depends on the step's size
+    # (the dam break's front moved by 0.3 a between a/20 at a = 0.057 m and 1 m, 40% apart in
+    # dimensionless step once snapped), and the window paces any step.
     if "simulation.dt" in missing:
-        config["simulation"]["dt"] = frame_substep(FLIP_CFL * config["fluid"]["smoothing_radius"]
-                                                   / reference_speed(config))
+        config["simulation"]["dt"] = round_sig(FLIP_CFL * config["fluid"]["smoothing_radius"]
+                                               / reference_speed(config), 3)
 
 
 # The mouse force (forcing.py) scales with the scene like everything else: a reach proportional to the

@@ -48,9 +48,7 @@ def test_the_derived_step_has_the_same_size_at_every_scale():
         cfg = resolve(raw, source="<test>")
         assert cfg["simulation"]["dt"] <= defaults.flip_stability_bound(cfg.values)[0]
         sizes.append(steps_per_free_fall(cfg))
-    # The CFL step at any scale, rounded down to 1/(60 n) s (a window frame is whole steps): S may
-    # differ by that rounding only.
-    assert max(sizes) / min(sizes) < 2.0
+    assert max(sizes) / min(sizes) < 1.01  # dt is rounded to three digits
 
 
 @pytest.mark.parametrize("walls", ["reflect", "particles"])
