@@ -21,7 +21,7 @@ RESOLUTION = 20  # a/Δx and D/Δx: the coarsest of the report's three
 # CI validates each solver with the walls it is meant for (the seed's reflecting walls for muller03,
 # boundary particles for the others): each case costs three scenes' compilation and runs. The other
 # combinations were measured with `taichi-sph validate --quick`; their numbers stay in EXPECTED.
-CASES = [("muller03", "reflect"), ("pbf", "particles"), ("dfsph", "particles")]
+CASES = [("muller03", "reflect"), ("pbf", "particles"), ("dfsph", "particles"), ("flip", "reflect")]
 assert {s for s, _ in CASES} == set(SOLVERS) and {b for _, b in CASES} == set(boundary_names())
 
 # What every solver must show at a/20, unless EXPECTED records otherwise for it.
@@ -51,6 +51,16 @@ EXPECTED = {
         "front": 0.13,  # 0.117, shift +0.10: the front runs ahead; with the shift 0.045
         # Its pressure is a by-product (−ρ0 Σλ/Δt², the corrections' stand-in): layers 0.98-1.14 ρ0 g d.
         "hydrostatic": 0.16,  # 0.144
+    },
+    # flip measured at a/20, D/20 (`taichi-sph validate --solver flip --resolution 20 --resolution 40`):
+    # the inviscid, free-slip front runs ahead from the start (fitted shift +0.27, with it 0.043) and
+    # 19% fast (dZ/dT 1.36), 0.326 at a/40 (README, Validation). The tank rests exactly (compression
+    # and speed ~1e-7) but its pressure is ρ0 g (d + Δ/2): p = 0 is set at the first air cell's
+    # centre, half a cell above the surface (a ghost-fluid surface would fix it).
+    "flip": {
+        "front": 0.33,  # 0.303
+        "front_speed": 0.21,  # 0.19
+        "hydrostatic": 0.22,  # 0.200, the shallowest layer; the slope is 1.041 ρ0 g
     },
     "dfsph": {
         "front": 0.18,  # 0.162, shift +0.15, dZ/dT +7.6%; with the shift 0.038
