@@ -2,7 +2,7 @@
 
 The default demo (configs/dam_break_2d.toml) is the issue's measure: its whole dam break keeps the
 fluid incompressible to 1% on average and 5% in the worst frame, with either wall model, at a step of
-at most 8 per √(Δx/g). The tank at rest has the hydrostatic pressure gradient ρ0 g.
+at most 8 per √(Δx/g). The tank at rest has the hydrostatic pressure ρ0 g d.
 """
 import math
 from pathlib import Path
@@ -78,7 +78,7 @@ def test_a_3d_dam_break_runs_through_without_diverging(walls):
     assert max(f["mean_density_error"] for f in frames) <= 0.20
 
 
-def test_a_tank_at_rest_has_the_hydrostatic_pressure_gradient():
+def test_a_tank_at_rest_has_the_hydrostatic_pressure():
     depth = 0.4
     raw = scene(2, [{"lower": [0.0, 0.0], "upper": [0.4, depth]}], simulation__solver="flip",
                 fluid__spacing=0.01, domain__upper=[0.4, 0.6])
@@ -87,7 +87,7 @@ def test_a_tank_at_rest_has_the_hydrostatic_pressure_gradient():
     state = sim.state()
     y, p = state["x"][:, 1], state["pressure"]
     interior = (y > 0.1 * depth) & (y < 0.8 * depth)
-    slope = np.polyfit(y[interior], p[interior], 1)[0]
-    assert -slope == pytest.approx(1000.0 * 9.81, rel=0.02)
+    # p = 0 on the surface itself, not half a cell above it (the ghost-fluid surface fraction).
+    assert np.abs(p[interior] / (1000.0 * 9.81 * (depth - y[interior])) - 1.0).max() < 0.02
     assert frames[-1]["mean_density_error"] <= 0.01
     assert frames[-1]["max_speed"] < 0.05 * math.sqrt(9.81 * depth)  # at rest

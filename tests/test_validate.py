@@ -52,15 +52,13 @@ EXPECTED = {
         # Its pressure is a by-product (−ρ0 Σλ/Δt², the corrections' stand-in): layers 0.98-1.14 ρ0 g d.
         "hydrostatic": 0.16,  # 0.144
     },
-    # flip measured at a/20, D/20 (`taichi-sph validate --solver flip --resolution 20 --resolution 40`):
-    # the inviscid, free-slip front runs ahead from the start (fitted shift +0.27, with it 0.043) and
-    # 19% fast (dZ/dT 1.36), 0.326 at a/40 (README, Validation). The tank rests exactly (compression
-    # and speed ~1e-7) but its pressure is ρ0 g (d + Δ/2): p = 0 is set at the first air cell's
-    # centre, half a cell above the surface (a ghost-fluid surface would fix it).
+    # flip measured at a/20 (`taichi-sph validate --solver flip --resolution 20 --resolution 40`): the
+    # inviscid, free-slip front runs ahead from the start (fitted shift +0.34, with it 0.045) and 12%
+    # fast (dZ/dT 1.28); 0.353 at a/40, so the error does not grow (README, Validation). The tank
+    # meets the physical 2% (0.0004 at D/20 and D/40).
     "flip": {
-        "front": 0.33,  # 0.303
-        "front_speed": 0.21,  # 0.19
-        "hydrostatic": 0.22,  # 0.200, the shallowest layer; the slope is 1.041 ρ0 g
+        "front": 0.39,  # 0.354
+        "front_speed": 0.2,  # 0.12
     },
     "dfsph": {
         "front": 0.18,  # 0.162, shift +0.15, dZ/dT +7.6%; with the shift 0.038

@@ -53,6 +53,7 @@ AIR, FLUID, SOLID = 0, 1, 2
 SOR = 1.9  # over-relaxation of Gauss–Seidel; 1.9 converges a 70-cell column ~5x faster than 1.0
 SWEEPS_PER_LAUNCH = 8  # red-black sweeps unrolled in one kernel: fewer launches, bounded compile time
 SEPARATION_MAX = 0.05  # of h: how far the density correction moves a particle per step, at most
+THETA_MIN = 0.1  # the nearest the surface may come to a fluid cell's centre, in cells (conditioning)
 MIN_GAP = 0.5  # of Δx: the separation parts any pair closer than this
 
 
@@ -301,8 +302,12 @@ class FLIP(Solver):
                 diag = 0.0
                 for a in ti.static(range(self.dim)):
                     for s in ti.static((-1, 1)):
-                        if self.cell_type[I + s * ti.Vector(self.unit[a])] != SOLID:
+                        n = I + s * ti.Vector(self.unit[a])
+                        t = self.cell_type[n]
+                        if t == FLUID:
                             diag += 1.0 / (self.dx[a] * self.dx[a])
+                        elif t == AIR:
+                            diag += 1.0 / (self.surface_fraction(I, n) * self.dx[a] * self.dx[a])
                 self.diag[I] = diag
                 colour = 0
                 for a in ti.static(range(self.dim)):
@@ -311,6 +316,18 @@ class FLIP(Solver):
                 self.fluid_cells[colour % 2, k] = I
             else:
                 self.pressure[I] = 0.0  # air, and warm starts of cells that emptied
+
+    @ti.func
+    def surface_fraction(self, fluid, air):
+        """θ: where between the centres of a fluid cell and its air neighbour the surface lies (the
+        ghost-fluid method, Gibou et al. 2002): where the fill (particles over the rest count) falls
+        to ½. p = 0 there, not at the air cell's centre, which would put the surface half a cell
+        too high (a tank's pressure was ρ0 g (d + Δ/2)). Exact for a rest lattice whose surface lies
+        on a face (θ = ½) or at a centre (θ = 0, clamped to THETA_MIN)."""
+        f = ti.min(self.count[fluid] / self.rest_count, 1.0)
+        g = ti.min(self.count[air] / self.rest_count, 1.0)
+        theta = (f - 0.5) / ti.max(f - g, 1e-6)
+        return ti.min(ti.max(theta, THETA_MIN), 1.0)
 
     @ti.func
     def sweep(self, colour: ti.template()):
@@ -340,8 +357,12 @@ class FLIP(Solver):
             for I in ti.grouped(self.u[a]):
                 lo = I - ti.Vector(self.unit[a])
                 tl, th = self.cell_type[lo], self.cell_type[I]
-                if tl != SOLID and th != SOLID and (tl == FLUID or th == FLUID):
+                if tl == FLUID and th == FLUID:
                     self.u[a][I] -= (self.pressure[I] - self.pressure[lo]) / self.dx[a]
+                elif tl == FLUID and th == AIR:  # p = 0 at the surface, θΔ from the fluid cell
+                    self.u[a][I] += self.pressure[lo] / (self.surface_fraction(lo, I) * self.dx[a])
+                elif tl == AIR and th == FLUID:
+                    self.u[a][I] -= self.pressure[I] / (self.surface_fraction(I, lo) * self.dx[a])
 
     # --- 4. grid to particles -------------------------------------------------------------------
     @ti.func
