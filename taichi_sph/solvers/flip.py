@@ -27,10 +27,12 @@ Per step (one code path for 2D and 3D):
 Choices where the papers are silent (or differ):
 - Cells are h wide (h = 2Δx: 2^dim particles per cell at rest), stretched per axis so that a whole
   number of cells spans the container and its walls lie on cell faces.
-- Drift compensation (as in Ten Minute Physics' FLIP): a cell holding more particles than at rest
-  gets the target divergence `drift` × compression / Δt, so that the grid pushes back the
-  compression that the solve's residual and the particle advection leave behind; the rest count is
-  that of the initial lattice, Π_a Δ_a/Δx.
+- Drift compensation (after Ten Minute Physics' FLIP): a compressed cell gets the target divergence
+  `drift` × compression / Δt, so that the grid pushes back the compression that the solve's residual
+  and the particle advection leave behind. Its compression is its particles' mean SPH compression
+  max(ρ_i/ρ0 − 1, 0), not a particle count against a rest count: a count depends on how the lattice
+  falls on the cells (a 3D tank's cells held 1.7 to 2.3 layers), the SPH density does not, and it is
+  what the statistics measure (the dam break's mean compression 0.6% → 0.35%).
 - The separation only pushes (compressed particles apart): a one-sided constraint, the pbf
   `cohesion = 0` case; the grid keeps the fluid together.
 - Walls: free slip. A face between a fluid and a solid cell has zero velocity; faces inside solids do
@@ -53,7 +55,7 @@ AIR, FLUID, SOLID = 0, 1, 2
 SOR = 1.9  # over-relaxation of Gauss–Seidel; 1.9 converges a 70-cell column ~5x faster than 1.0
 SWEEPS_PER_LAUNCH = 8  # red-black sweeps unrolled in one kernel: fewer launches, bounded compile time
 SEPARATION_MAX = 0.05  # of h: how far the density correction moves a particle per step, at most
-THETA_MIN = 0.1  # the nearest the surface may come to a fluid cell's centre, in cells (conditioning)
+THETA_MIN = 0.01  # the nearest the surface may come to a fluid cell's centre, in cells (conditioning)
 MIN_GAP = 0.5  # of Δx: the separation parts any pair closer than this
 
 
@@ -96,6 +98,8 @@ class FLIP(Solver):
         self.solid = ti.field(ti.i32, **padded)  # static: the border and the obstacles
         self.pressure = ti.field(ti.f32, **padded)  # 0 wherever not fluid
         self.count = ti.field(ti.f32, res)  # particles per cell (trilinear)
+        self.compression = ti.field(ti.f32, res)  # Σ max(ρ_i/ρ0 − 1, 0) over the cell's particles
+        self.members = ti.field(ti.i32, res)  # particles in the cell
         self.rhs = ti.field(ti.f32, res)
         self.diag = ti.field(ti.f32, res)  # Σ 1/Δ_a² over the cell's neighbours that are not solid
         faces = [tuple(n + (a == b) for b, n in enumerate(self.res)) for a in range(dim)]
@@ -251,6 +255,9 @@ class FLIP(Solver):
                 self.weight[a][I] = 0.0
         for I in ti.grouped(self.cell_type):
             self.cell_type[I] = self.solid[I]
+        for I in ti.grouped(self.compression):
+            self.compression[I] = 0.0
+            self.members[I] = 0
         # Serial on a CPU too: there the adds need no atomics (measured 10x faster on 2 busy cores).
         ti.loop_config(serialize=self.serial_sweeps)
         for i in range(self.particles.n[None]):
@@ -270,6 +277,8 @@ class FLIP(Solver):
             c = self.cell_of(x)
             if self.cell_type[c] == AIR:
                 self.cell_type[c] = FLUID
+            self.compression[c] += ti.max(self.particles.density[i] / self.rest_density - 1.0, 0.0)
+            self.members[c] += 1
         for I in ti.grouped(self.count):
             # Particles in the cell, for the drift compensation: the mean weight of its faces (each
             # particle spreads a weight of 1 over each axis's faces, so the lattice has rest_count).
@@ -297,7 +306,7 @@ class FLIP(Solver):
                 div = 0.0
                 for a in ti.static(range(self.dim)):
                     div += (self.u[a][I + ti.Vector(self.unit[a])] - self.u[a][I]) / self.dx[a]
-                compression = ti.max(self.count[I] / self.rest_count - 1.0, 0.0)
+                compression = self.compression[I] / ti.max(self.members[I], 1)
                 self.rhs[I] = self.drift[None] * compression / self.dt[None] - div
                 diag = 0.0
                 for a in ti.static(range(self.dim)):
