@@ -4,22 +4,31 @@ It draws what GGUI draws, from the same ParticleView (colours, 2D framing, 3D ca
 renderers give the same picture up to shading details:
 - 2D: every particle is a disc splatted into the frame (the highest slot wins where discs overlap,
   as in canvas.circles, which draws later vertices on top);
-- 3D: every particle is a shaded sphere impostor, depth-tested through an integer depth buffer
-  (atomic_min on i32 works on every backend), the nearest one winning each pixel;
+- 3D: every particle is a shaded sphere impostor, depth-tested through an integer depth buffer, the
+  nearest one winning each pixel (the highest slot among equally near ones);
 - the container edges are drawn as lines, behind the fluid in 2D and depth-tested in 3D;
 - `[[obstacle]]` solids are GGUI's triangles (render/obstacles.py) rasterised: on top of the fluid
   in 2D (as canvas.triangles draws them), depth-tested against it and lit from the camera in 3D.
+
+The particles are binned to tiles of TILE×TILE pixels first (a count, a prefix sum and a scatter, with
+atomics per tile, not per pixel), then each tile is drawn by one thread, which owns its pixels: the
+depth test and the colouring need no atomics, and a pixel is written once. Splatting every particle
+straight into the frame with per-pixel atomics (the first version) cost 2-3 times as much on a CPU,
+most of it in the atomics of two passes over every footprint. The result does not depend on the order
+in which a tile meets its particles: the nearest wins, then the highest slot, as before.
 """
 import math
 
 import numpy as np
 import taichi as ti
 
+from ..scan import PrefixSum
 from .ggui import BACKGROUND, BOX_COLOR, ParticleView
 from .obstacles import COLOR as SOLID_COLOR
 
 DEPTH_LEVELS = 1 << 30  # the depth buffer's resolution between the camera and the far plane
 EMPTY = 0x7FFFFFFF
+TILE = 16  # pixels per side of a tile: a typical sphere (5-10 px across) falls into 1-4 of them
 AMBIENT, DIFFUSE, SPECULAR = 0.45, 0.65, 0.20
 
 
@@ -42,13 +51,19 @@ class SoftwareRenderer:
         self.particles = view.particles
         self.dim = view.dim
         self.width, self.height = width, height
-        self.image = ti.Vector.field(3, ti.f32, (height, width))
+        # The frame, a pixel per u32 (r | g << 8 | b << 16): read back as bytes, with no conversion.
+        self.rgb = ti.field(ti.u32, (height, width))
         self.depth = ti.field(ti.i32, (height, width))
         self.owner = ti.field(ti.i32, (height, width))
-        # Per particle: pixel column, pixel row (down), view depth, radius in pixels.
+        # Per particle: pixel column, pixel row (down), view depth (3D; 2D: 1), radius in pixels.
         self.screen = ti.Vector.field(4, ti.f32, self.particles.capacity)
         self.radius_px = view.radius * height if self.dim == 2 else 0.0
-        self.reach = int(math.ceil(self.radius_px)) + 1  # 2D: the half-size of a disc's pixel square
+        self.tiles_x, self.tiles_y = -(-width // TILE), -(-height // TILE)
+        self.tiles = self.tiles_x * self.tiles_y
+        self.tile_start = ti.field(ti.i32, self.tiles + 1)  # counts, then (scanned) where each begins
+        self.cursor = ti.field(ti.i32, self.tiles)
+        self.scan = PrefixSum(self.tiles)
+        self.bins = ti.field(ti.i32, 4 * self.particles.capacity)  # particle slots, tile after tile
         self.edges = view.box.shape[0] // 2
         self.solids = view.obstacles  # the triangles GGUI draws
         self.triangles = self.solids.count // 3
@@ -61,27 +76,29 @@ class SoftwareRenderer:
 
     def render(self) -> np.ndarray:
         """The current state as an (height, width, 3) uint8 image, top row first."""
+        self.draw()
+        packed = self.rgb.to_numpy().astype("<u4", copy=False)
+        return np.ascontiguousarray(packed.view(np.uint8).reshape(self.height, self.width, 4)[:, :, :3])
+
+    def draw(self):
+        """Draw the current state into `rgb`, on the device."""
         self.view.update()
-        self._clear()
         if self.dim == 2:
-            self._splat_discs()
-            self._compose(0.0)
+            self._project_2d()
+            self._tiles(0.0)
             self._lines_2d()
             if self.triangles:
                 self._solids_2d()
         else:
             mvp, far, focal = self._camera()
             self._project(mvp, focal)
-            self._depth_pass(far)
-            self._owner_pass(far)
-            self._compose(1.0)
+            self._tiles(far)
             if self.triangles:
                 eye = self.view.camera.curr_position.to_numpy().tolist()
                 self._solid_depth_pass(mvp, far)
                 self._solid_owner_pass(mvp, far)
                 self._solid_compose(ti.Vector(eye))
             self._lines_3d(mvp, far)
-        return np.clip(self.image.to_numpy() * 255.0 + 0.5, 0, 255).astype(np.uint8)
 
     def _camera(self):
         """GGUI's own camera matrices (row vectors: clip = [x, 1] V P), as one column-vector matrix."""
@@ -95,27 +112,173 @@ class SoftwareRenderer:
         focal = 0.5 * self.height * proj[1, 1]  # pixels per unit of x/depth
         return ti.Matrix(mvp.astype(np.float32).tolist()), far, focal
 
+    @ti.func
+    def _put(self, row, col, c):
+        """Store colour c (components in [0, 1]) at a pixel, rounded as NumPy's clip(255 c + 0.5)."""
+        b = ti.cast(ti.min(ti.max(c, 0.0) * 255.0 + 0.5, 255.0), ti.u32)
+        self.rgb[row, col] = b[0] | (b[1] << 8) | (b[2] << 16)
+
+    # --- tiles ---------------------------------------------------------------------------------
+    def _tiles(self, far: float):
+        """Bin the particles to tiles, then draw every tile: depth, owner and colour of its pixels."""
+        self._bin_count()
+        total = int(self.tile_start[self.tiles])
+        if total > self.bins.shape[0]:  # a close camera: big spheres cover many tiles
+            self.bins = ti.field(ti.i32, max(total, 2 * self.bins.shape[0]))
+        self._bin_fill(self.bins)
+        self._draw_tiles(self.bins, far)
+
+    @ti.func
+    def _footprint(self, i):
+        """Particle i's square of pixels (columns c_lo..c_hi, rows r_lo..r_hi) clipped to the frame:
+        empty (lo > hi) off screen, and for a particle behind the camera or not a number."""
+        s = self.screen[i]
+        c_lo, c_hi, r_lo, r_hi = 0, -1, 0, -1
+        if s[2] > 0 and s[3] < 4.0 * (self.width + self.height):
+            reach = ti.ceil(s[3]) + 1.0
+            c0 = ti.min(ti.max(ti.floor(s[0]), -2.0 * self.width), 3.0 * self.width)
+            r0 = ti.min(ti.max(ti.floor(s[1]), -2.0 * self.height), 3.0 * self.height)
+            c_lo = ti.max(ti.cast(c0 - reach, ti.i32), 0)
+            c_hi = ti.min(ti.cast(c0 + reach, ti.i32), self.width - 1)
+            r_lo = ti.max(ti.cast(r0 - reach, ti.i32), 0)
+            r_hi = ti.min(ti.cast(r0 + reach, ti.i32), self.height - 1)
+        return c_lo, c_hi, r_lo, r_hi
+
     @ti.kernel
-    def _clear(self):
-        for r, c in self.image:
-            self.image[r, c] = ti.Vector(BACKGROUND)
-            self.depth[r, c] = EMPTY
-            self.owner[r, c] = -1
+    def _bin_count(self):
+        for t in range(self.tiles + 1):
+            self.tile_start[t] = 0
+        for i in range(self.particles.n[None]):
+            c_lo, c_hi, r_lo, r_hi = self._footprint(i)
+            for ty, tx in ti.ndrange((r_lo // TILE, r_hi // TILE + 1), (c_lo // TILE, c_hi // TILE + 1)):
+                ti.atomic_add(self.tile_start[ty * self.tiles_x + tx], 1)
+        self.scan.run(self.tile_start)
+        for t in range(self.tiles):
+            self.cursor[t] = self.tile_start[t]
+
+    @ti.kernel
+    def _bin_fill(self, bins: ti.template()):
+        for i in range(self.particles.n[None]):
+            c_lo, c_hi, r_lo, r_hi = self._footprint(i)
+            for ty, tx in ti.ndrange((r_lo // TILE, r_hi // TILE + 1), (c_lo // TILE, c_hi // TILE + 1)):
+                bins[ti.atomic_add(self.cursor[ty * self.tiles_x + tx], 1)] = i
+
+    @ti.func
+    def _fragment(self, s, col, row, far):
+        """The quantised depth at pixel (col, row) of the particle whose screen entry is s, or -1
+        where it does not cover the pixel."""
+        q = -1
+        if ti.static(self.dim == 2):
+            ox, oy = col + 0.5 - s[0], row + 0.5 - s[1]
+            if ox * ox + oy * oy <= self.radius_px * self.radius_px:
+                q = 0
+        else:
+            d = self._sphere_depth(s, col, row)
+            if d > 0:
+                q = self._quantize(d, far)
+        return q
+
+    @ti.func
+    def _order_key(self, i):
+        """Tiles draw their particles in increasing key: nearest first (3D), highest slot first (2D),
+        so that the winner of a pixel usually comes first and the rest are turned away cheaply."""
+        key = 0.0
+        if ti.static(self.dim == 2):
+            key = -ti.cast(i, ti.f32)
+        else:
+            key = self.screen[i][2]
+        return key
+
+    @ti.func
+    def _sort(self, bins: ti.template(), start, end):
+        """Shell sort of bins[start:end] by _order_key (Ciura's gaps): a tile holds a few hundred."""
+        for gap in ti.static([7983, 3548, 1577, 701, 301, 132, 57, 23, 10, 4, 1]):
+            for a in range(start + gap, end):
+                item = bins[a]
+                key = self._order_key(item)
+                b = a
+                while b >= start + gap and self._order_key(bins[b - gap]) > key:
+                    bins[b] = bins[b - gap]
+                    b -= gap
+                bins[b] = item
+
+    @ti.func
+    def _farthest(self, row0, row1, col0, col1):
+        """The largest depth in a tile (EMPTY while any pixel is uncovered)."""
+        d = 0
+        for row in range(row0, row1):
+            for col in range(col0, col1):
+                d = ti.max(d, self.depth[row, col])
+        return d
+
+    @ti.kernel
+    def _draw_tiles(self, bins: ti.template(), far: ti.f32):
+        # A tile's cost varies with its particles: hand them out one by one, not in even shares.
+        ti.loop_config(block_dim=1)
+        for t in range(self.tiles):
+            ty, tx = t // self.tiles_x, t % self.tiles_x
+            row0, col0 = ty * TILE, tx * TILE
+            row1, col1 = ti.min(row0 + TILE, self.height), ti.min(col0 + TILE, self.width)
+            for row in range(row0, row1):
+                for col in range(col0, col1):
+                    self.depth[row, col] = EMPTY
+                    self.owner[row, col] = -1
+            start, end = self.tile_start[t], self.tile_start[t + 1]
+            self._sort(bins, start, end)
+            farthest = EMPTY
+            for k in range(start, end):
+                i = bins[k]
+                s = self.screen[i]
+                # The particle's nearest depth: no pixel of it is nearer (2D: all are 0).
+                near = 0 if ti.static(self.dim == 2) else self._quantize(s[2] - self.view.radius, far)
+                # The tile is covered by nearer particles (2D: by higher slots) everywhere: skip it.
+                hidden = near > farthest
+                if ti.static(self.dim == 2):
+                    hidden = farthest == 0
+                if not hidden:
+                    c_lo, c_hi, r_lo, r_hi = self._footprint(i)
+                    for row in range(ti.max(r_lo, row0), ti.min(r_hi + 1, row1)):
+                        # Only the row's chord of the disc, widened by a pixel for rounding, is tested.
+                        dy = (row + 0.5 - s[1]) / s[3]
+                        half = s[3] * ti.sqrt(ti.max(1.0 - dy * dy, 0.0))
+                        first = ti.max(ti.cast(ti.floor(s[0] - half), ti.i32) - 1, ti.max(c_lo, col0))
+                        last = ti.min(ti.cast(ti.ceil(s[0] + half), ti.i32) + 1, ti.min(c_hi + 1, col1))
+                        for col in range(first, last if dy * dy <= 1.0 else first):
+                            best = self.depth[row, col]
+                            if near < best or (near == best and i > self.owner[row, col]):
+                                q = self._fragment(s, col, row, far)
+                                if q >= 0 and (q < best or (q == best and i > self.owner[row, col])):
+                                    self.depth[row, col] = q
+                                    self.owner[row, col] = i
+                if (k - start) % 16 == 15:
+                    farthest = self._farthest(row0, row1, col0, col1)
+            for row in range(row0, row1):
+                for col in range(col0, col1):
+                    self._put(row, col, self._shade(row, col))
+
+    @ti.func
+    def _shade(self, row, col):
+        """The colour of a pixel: its particle's, lit as a sphere in 3D, else the background."""
+        c = ti.Vector(BACKGROUND)
+        i = self.owner[row, col]
+        if i >= 0:
+            c = self.view.color[i]
+            if ti.static(self.dim == 3):
+                s = self.screen[i]
+                u, v = (col + 0.5 - s[0]) / s[3], (row + 0.5 - s[1]) / s[3]
+                n = ti.Vector([u, -v, ti.sqrt(ti.max(1.0 - u * u - v * v, 0.0))])
+                diffuse = ti.max(n.dot(ti.Vector(LIGHT)), 0.0)
+                spec = ti.max(n.dot(ti.Vector(HALFWAY)), 0.0) ** 32
+                c = c * (AMBIENT + DIFFUSE * diffuse) + SPECULAR * spec
+        return ti.min(c, 1.0)
 
     # --- 2D ------------------------------------------------------------------------------------
     @ti.kernel
-    def _splat_discs(self):
-        r2 = self.radius_px * self.radius_px
+    def _project_2d(self):
         for i in range(self.particles.n[None]):
             centre = self.view.pos[i] * ti.Vector([self.width, self.height])
-            cx, cy = centre[0], self.height - centre[1]  # rows count down from the top
-            for dx, dy in ti.ndrange((-self.reach, self.reach + 1), (-self.reach, self.reach + 1)):
-                col, row = ti.cast(ti.floor(cx), ti.i32) + dx, ti.cast(ti.floor(cy), ti.i32) + dy
-                if 0 <= col < self.width and 0 <= row < self.height:
-                    ox, oy = col + 0.5 - cx, row + 0.5 - cy
-                    if ox * ox + oy * oy <= r2:
-                        self.depth[row, col] = 0
-                        ti.atomic_max(self.owner[row, col], i)
+            # Rows count down from the top; the depth is any positive number (nothing is behind the camera).
+            self.screen[i] = ti.Vector([centre[0], self.height - centre[1], 1.0, self.radius_px])
 
     @ti.kernel
     def _lines_2d(self):
@@ -128,7 +291,7 @@ class SoftwareRenderer:
                 col, row = ti.cast(ti.floor(p[0]), ti.i32), ti.cast(ti.floor(self.height - p[1]), ti.i32)
                 col, row = ti.min(ti.max(col, 0), self.width - 1), ti.min(ti.max(row, 0), self.height - 1)
                 if self.depth[row, col] == EMPTY:
-                    self.image[row, col] = ti.Vector(BOX_COLOR)
+                    self._put(row, col, ti.Vector(BOX_COLOR))
 
     # --- 3D ------------------------------------------------------------------------------------
     @ti.func
@@ -150,41 +313,15 @@ class SoftwareRenderer:
             self.screen[i] = ti.Vector([s[0], s[1], s[2], self.view.radius * focal / ti.max(s[2], 1e-6)])
 
     @ti.func
-    def _sphere_depth(self, i, col, row):
-        """The depth of particle i's sphere at pixel (col, row), or -1 where it does not cover it."""
-        s = self.screen[i]
+    def _sphere_depth(self, s, col, row):
+        """The depth at pixel (col, row) of the sphere whose screen entry is s, or -1 where it does not
+        cover the pixel."""
         u, v = (col + 0.5 - s[0]) / s[3], (row + 0.5 - s[1]) / s[3]
         q = u * u + v * v
         d = -1.0
         if q <= 1.0 and s[2] > 0:
             d = s[2] - self.view.radius * ti.sqrt(1.0 - q)
         return d
-
-    @ti.func
-    def _footprint(self, i):
-        s = self.screen[i]
-        reach = ti.cast(ti.ceil(s[3]), ti.i32) + 1
-        c0, r0 = ti.cast(ti.floor(s[0]), ti.i32), ti.cast(ti.floor(s[1]), ti.i32)
-        return ti.max(c0 - reach, 0), ti.min(c0 + reach, self.width - 1), \
-            ti.max(r0 - reach, 0), ti.min(r0 + reach, self.height - 1)
-
-    @ti.kernel
-    def _depth_pass(self, far: ti.f32):
-        for i in range(self.particles.n[None]):
-            c_lo, c_hi, r_lo, r_hi = self._footprint(i)
-            for col, row in ti.ndrange((c_lo, c_hi + 1), (r_lo, r_hi + 1)):
-                d = self._sphere_depth(i, col, row)
-                if d > 0:
-                    ti.atomic_min(self.depth[row, col], self._quantize(d, far))
-
-    @ti.kernel
-    def _owner_pass(self, far: ti.f32):
-        for i in range(self.particles.n[None]):
-            c_lo, c_hi, r_lo, r_hi = self._footprint(i)
-            for col, row in ti.ndrange((c_lo, c_hi + 1), (r_lo, r_hi + 1)):
-                d = self._sphere_depth(i, col, row)
-                if d > 0 and self._quantize(d, far) == self.depth[row, col]:
-                    ti.atomic_max(self.owner[row, col], i)
 
     @ti.kernel
     def _lines_3d(self, mvp: ti.types.matrix(4, 4, ti.f32), far: ti.f32):
@@ -198,7 +335,7 @@ class SoftwareRenderer:
                     col, row = ti.cast(ti.floor(p[0]), ti.i32), ti.cast(ti.floor(p[1]), ti.i32)
                     if 0 <= col < self.width and 0 <= row < self.height:
                         if self._quantize(p[2], far) < self.depth[row, col]:
-                            self.image[row, col] = ti.Vector(BOX_COLOR)
+                            self._put(row, col, ti.Vector(BOX_COLOR))
 
     # --- obstacles -----------------------------------------------------------------------------
     @ti.func
@@ -229,7 +366,7 @@ class SoftwareRenderer:
             c_lo, c_hi, r_lo, r_hi = self._bounds(a, b, c)
             for col, row in ti.ndrange((c_lo, c_hi + 1), (r_lo, r_hi + 1)):
                 if self._covers(a, b, c, col, row).min() >= 0.0:
-                    self.image[row, col] = ti.Vector(SOLID_COLOR)
+                    self._put(row, col, ti.Vector(SOLID_COLOR))
 
     @ti.func
     def _screen_triangle(self, mvp, t):
@@ -279,7 +416,7 @@ class SoftwareRenderer:
 
     @ti.kernel
     def _solid_compose(self, eye: ti.types.vector(3, ti.f32)):
-        for row, col in self.image:
+        for row, col in self.rgb:
             t = self.solid_owner[row, col]
             if t >= 0 and self.solid_depth[row, col] < self.depth[row, col]:
                 v = [self.solids.vertices[3 * t + k] for k in ti.static(range(3))]
@@ -287,24 +424,7 @@ class SoftwareRenderer:
                      + self.solids.normals[3 * t + 2]).normalized()
                 towards_eye = (eye - (v[0] + v[1] + v[2]) / 3.0).normalized()
                 light = AMBIENT + DIFFUSE * ti.abs(n.dot(towards_eye))  # two-sided, as GGUI's mesh
-                self.image[row, col] = ti.min(ti.Vector(SOLID_COLOR) * light, 1.0)
-
-    # --- both ----------------------------------------------------------------------------------
-    @ti.kernel
-    def _compose(self, shaded: ti.f32):
-        light, half = ti.Vector(LIGHT), ti.Vector(HALFWAY)
-        for row, col in self.image:
-            i = self.owner[row, col]
-            if i >= 0:
-                c = self.view.color[i]
-                if shaded > 0:
-                    s = self.screen[i]
-                    u, v = (col + 0.5 - s[0]) / s[3], (row + 0.5 - s[1]) / s[3]
-                    n = ti.Vector([u, -v, ti.sqrt(ti.max(1.0 - u * u - v * v, 0.0))])
-                    diffuse = ti.max(n.dot(light), 0.0)
-                    spec = ti.max(n.dot(half), 0.0) ** 32
-                    c = c * (AMBIENT + DIFFUSE * diffuse) + SPECULAR * spec
-                self.image[row, col] = ti.min(c, 1.0)
+                self._put(row, col, ti.min(ti.Vector(SOLID_COLOR) * light, 1.0))
 
 
 def _box_corners(lower, upper) -> np.ndarray:

@@ -1,0 +1,134 @@
+"""Milliseconds per frame of each renderer, on one simulation state, in one process.
+
+    .venv/bin/python benchmarks/frames.py [CONFIG ...] [--steps N] [--reps R] [--reference REV]
+                                          [--set KEY=VALUE ...] [--arch cpu] [--no-ggui] [--json FILE]
+
+For each config: advance N steps (so the fluid has spread and splashed), then draw the same state
+with every renderer, R rounds interleaved (each round draws one frame with each renderer), and report
+the best and the median frame time. The reference is the software renderer as committed at REV
+(default `main`; or a file of another version), loaded into this same process: on a shared machine, only a comparison in
+one process, interleaved, sees the same load. The reference's frame is also compared pixel by pixel
+with the current one (max and mean absolute difference over the RGB channels, and the share of pixels
+that differ by more than 8 levels in any channel).
+"""
+import argparse
+import importlib.util
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+
+def reference_renderer(rev: str):
+    """The SoftwareRenderer class of software.py at git revision `rev` (or in file `rev`), as a module of this package
+    (its relative imports then find the current ggui.py and obstacles.py)."""
+    if os.path.isfile(rev):  # a file of another version, e.g. one being tried out
+        source = Path(rev).read_text()
+    else:
+        source = subprocess.run(["git", "show", f"{rev}:taichi_sph/render/software.py"], cwd=ROOT,
+                                capture_output=True, text=True, check=True).stdout
+    # Taichi reads a kernel's source back from its file, so the old module must be a real file.
+    path = Path(tempfile.mkdtemp()) / "software_reference.py"
+    path.write_text(source)
+    name = "taichi_sph.render._software_reference"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    module.__package__ = "taichi_sph.render"
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module.SoftwareRenderer
+
+
+def timed(renderer):
+    import taichi as ti
+
+    t = time.perf_counter()
+    image = renderer.render()
+    ti.sync()
+    return time.perf_counter() - t, image
+
+
+def compare(a: np.ndarray, b: np.ndarray) -> dict:
+    d = np.abs(a.astype(np.int16) - b.astype(np.int16))
+    return {"max": int(d.max()), "mean": float(d.mean()), "over_8": float((d.max(axis=2) > 8).mean())}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("configs", nargs="*", default=["configs/dam_break_3d.toml", "configs/dam_break_2d.toml"])
+    ap.add_argument("--steps", type=int, default=300)
+    ap.add_argument("--reps", type=int, default=7)
+    ap.add_argument("--reference", default="main")
+    ap.add_argument("--set", action="append", default=[], dest="sets")
+    ap.add_argument("--arch", default="cpu")
+    ap.add_argument("--no-ggui", action="store_true", help="leave GGUI (Vulkan) out")
+    ap.add_argument("--save", help="folder for each renderer's frame as PNG")
+    ap.add_argument("--json", help="write the results to this file too")
+    args = ap.parse_args()
+
+    from taichi_sph import runtime
+    from taichi_sph.config import load
+    from taichi_sph.render.software import SoftwareRenderer
+    from taichi_sph.simulation import Simulation
+
+    runtime.init(args.arch)
+    Reference = reference_renderer(args.reference)
+    results = []
+    for path in args.configs:
+        cfg = load(path, args.sets)
+        sim = Simulation(cfg)
+        sim.advance(args.steps)
+        r = cfg["render"]
+        size = (sim, r["width"], r["height"], r["color_by"])
+        renderers = {"software": SoftwareRenderer(*size), f"software@{args.reference}": Reference(*size)}
+        if not args.no_ggui:
+            from taichi_sph.render.offscreen import OffscreenRenderer, VulkanUnavailable
+
+            try:
+                renderers["ggui"] = OffscreenRenderer(*size)
+            except VulkanUnavailable as e:
+                print(f"note: no GGUI here ({e})", file=sys.stderr)
+        times = {name: [] for name in renderers}
+        images = {name: timed(rd)[1] for name, rd in renderers.items()}  # compiles, first frames
+        for _ in range(args.reps):
+            for name, rd in renderers.items():
+                times[name].append(timed(rd)[0])
+        ref = f"software@{args.reference}"
+        case = {"config": path, "particles": sim.n, "dim": sim.dim, "size": [r["width"], r["height"]],
+                "renderers": {}}
+        for name, ts in times.items():
+            best, median = min(ts), statistics.median(ts)
+            case["renderers"][name] = {"best_ms": 1e3 * best, "median_ms": 1e3 * median,
+                                       "reference_over_this": min(times[ref]) / best}
+        case["software_vs_reference"] = compare(images["software"], images[ref])
+        results.append(case)
+        print(f"{path}: {sim.n} particles, {sim.dim}D, {r['width']}x{r['height']}, best of {args.reps}")
+        for name, c in case["renderers"].items():
+            print(f"  {name:24s} {c['best_ms']:8.1f} ms (median {c['median_ms']:.1f})  "
+                  f"{c['reference_over_this']:6.2f}x the reference's speed")
+        d = case["software_vs_reference"]
+        print(f"  software vs reference: max |diff| {d['max']}, mean {d['mean']:.4f}, "
+              f"{100 * d['over_8']:.3f}% of pixels differ by more than 8")
+        if args.save:
+            import imageio.v3 as iio
+
+            os.makedirs(args.save, exist_ok=True)
+            for name, image in images.items():
+                iio.imwrite(os.path.join(args.save, f"{Path(path).stem}-{name.replace('@', '_at_')}.png"), image)
+        for rd in renderers.values():
+            rd.close()
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
