@@ -214,16 +214,19 @@ class SoftwareRenderer:
     @ti.kernel
     def _draw_tiles(self, bins: ti.template(), far: ti.f32):
         # A tile's cost varies with its particles: hand them out one by one, not in even shares.
+        background = ti.static(_packed(BACKGROUND))
         ti.loop_config(block_dim=1)
         for t in range(self.tiles):
             ty, tx = t // self.tiles_x, t % self.tiles_x
             row0, col0 = ty * TILE, tx * TILE
             row1, col1 = ti.min(row0 + TILE, self.height), ti.min(col0 + TILE, self.width)
+            start, end = self.tile_start[t], self.tile_start[t + 1]
             for row in range(row0, row1):
                 for col in range(col0, col1):
                     self.depth[row, col] = EMPTY
                     self.owner[row, col] = -1
-            start, end = self.tile_start[t], self.tile_start[t + 1]
+                    if start == end:  # most of a 2D frame: no particle, the background and done
+                        self.rgb[row, col] = background
             self._sort(bins, start, end)
             farthest = EMPTY
             for k in range(start, end):
@@ -252,24 +255,26 @@ class SoftwareRenderer:
                                     self.owner[row, col] = i
                 if (k - start) % 16 == 15:
                     farthest = self._farthest(row0, row1, col0, col1)
-            for row in range(row0, row1):
-                for col in range(col0, col1):
-                    self._put(row, col, self._shade(row, col))
+            if start < end:
+                for row in range(row0, row1):
+                    for col in range(col0, col1):
+                        if self.owner[row, col] >= 0:
+                            self._put(row, col, self._shade(row, col))
+                        else:
+                            self.rgb[row, col] = background
 
     @ti.func
     def _shade(self, row, col):
-        """The colour of a pixel: its particle's, lit as a sphere in 3D, else the background."""
-        c = ti.Vector(BACKGROUND)
+        """The colour of the particle that owns a pixel, lit as a sphere in 3D."""
         i = self.owner[row, col]
-        if i >= 0:
-            c = self.view.color[i]
-            if ti.static(self.dim == 3):
-                s = self.screen[i]
-                u, v = (col + 0.5 - s[0]) / s[3], (row + 0.5 - s[1]) / s[3]
-                n = ti.Vector([u, -v, ti.sqrt(ti.max(1.0 - u * u - v * v, 0.0))])
-                diffuse = ti.max(n.dot(ti.Vector(LIGHT)), 0.0)
-                spec = ti.max(n.dot(ti.Vector(HALFWAY)), 0.0) ** 32
-                c = c * (AMBIENT + DIFFUSE * diffuse) + SPECULAR * spec
+        c = self.view.color[i]
+        if ti.static(self.dim == 3):
+            s = self.screen[i]
+            u, v = (col + 0.5 - s[0]) / s[3], (row + 0.5 - s[1]) / s[3]
+            n = ti.Vector([u, -v, ti.sqrt(ti.max(1.0 - u * u - v * v, 0.0))])
+            diffuse = ti.max(n.dot(ti.Vector(LIGHT)), 0.0)
+            spec = ti.max(n.dot(ti.Vector(HALFWAY)), 0.0) ** 32
+            c = c * (AMBIENT + DIFFUSE * diffuse) + SPECULAR * spec
         return ti.min(c, 1.0)
 
     # --- 2D ------------------------------------------------------------------------------------
@@ -425,6 +430,12 @@ class SoftwareRenderer:
                 towards_eye = (eye - (v[0] + v[1] + v[2]) / 3.0).normalized()
                 light = AMBIENT + DIFFUSE * ti.abs(n.dot(towards_eye))  # two-sided, as GGUI's mesh
                 self._put(row, col, ti.min(ti.Vector(SOLID_COLOR) * light, 1.0))
+
+
+def _packed(color) -> int:
+    """A colour as `rgb` stores it (SoftwareRenderer._put, computed once on the host)."""
+    b = np.clip(np.float32(color) * np.float32(255.0) + np.float32(0.5), 0, 255).astype(np.uint32)
+    return int(b[0] | b[1] << 8 | b[2] << 16)
 
 
 def _box_corners(lower, upper) -> np.ndarray:
