@@ -65,11 +65,16 @@ class Outputs:
 
             self.vtk = VtkSeries(os.path.join(out, "vtk"))
         self.stats = files.StatsWriter(os.path.join(out, "stats.csv"), STATS_COLUMNS + sim.stats_columns)
-        if output["video"]:
-            from .io.video import VideoWriter
+        self.images = None  # encodes and writes the frames while the simulation goes on
+        if self.renderer is not None:
+            from .io.frame_pipeline import FrameWriter
 
-            self.video = VideoWriter(os.path.join(out, "video.mp4"), render["width"], render["height"],
-                                     render["fps"])
+            if output["video"]:
+                from .io.video import VideoWriter
+
+                self.video = VideoWriter(os.path.join(out, "video.mp4"), render["width"], render["height"],
+                                         render["fps"])
+            self.images = FrameWriter(self.video, os.path.join(out, "frames") if output["frames"] else None)
         self.frames = 0
 
     def frame(self, index: int, stats: dict):
@@ -77,14 +82,7 @@ class Outputs:
         self.stats.write({"frame": index, "step": sim.step_count, "time": sim.time, **stats})
         name = f"frame_{index:05d}"
         if self.renderer is not None:
-            image = self.renderer.render()
-            if self.video is not None:
-                self.video.write(image)
-            if output["frames"]:
-                import imageio.v3 as iio
-
-                png = iio.imwrite("<bytes>", image, extension=".png")
-                files.write_bytes(os.path.join(self.out, "frames", name + ".png"), png)
+            self.images.write(index, self.renderer.render())
         if output["states"] or output["vtk"] or output["ply"]:
             state = sim.state()
             if output["states"]:
@@ -98,11 +96,13 @@ class Outputs:
         self.frames += 1
 
     def close(self):
-        if self.video is not None:
-            self.video.close()
-        if self.renderer is not None:
-            self.renderer.close()
-        self.stats.close()
+        try:
+            if self.images is not None:
+                self.images.close()  # every queued frame written, the MP4 closed
+        finally:
+            if self.renderer is not None:
+                self.renderer.close()
+            self.stats.close()
 
 
 class StopRequests:
