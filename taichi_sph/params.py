@@ -215,8 +215,8 @@ PARAMS: list[Param] = [
       "the top of the colour scale, in the unit of `color_by` (density: |ρ − ρ0|); 0: automatic, "
       "following the data", lo=0.0),
     P("render.renderer", "choice", "auto",
-      "`ggui` (Vulkan), `software` (Taichi kernels, no Vulkan needed), or `auto`: GGUI where Vulkan "
-      "works, else software", choices=RENDERERS),
+      "`ggui` (Vulkan), `software` (Taichi kernels, no Vulkan needed), or `auto`: the faster of the "
+      "two, timed on the first frames, where Vulkan works, else software", choices=RENDERERS),
     P("render.particle_size", "float", 0.7,
       "drawn particle radius, in units of fluid.spacing (over ½, neighbours overlap: the fluid reads "
       "as one body, not a lattice of dots)", lo=0.05, hi=5.0),

@@ -76,13 +76,16 @@ class Outputs:
                                          render["fps"])
             self.images = FrameWriter(self.video, os.path.join(out, "frames") if output["frames"] else None)
         self.frames = 0
+        self.frame_seconds = 0.0  # what drawing frames cost the simulation's thread
 
     def frame(self, index: int, stats: dict):
         sim, output = self.sim, self.cfg["output"]
         self.stats.write({"frame": index, "step": sim.step_count, "time": sim.time, **stats})
         name = f"frame_{index:05d}"
         if self.renderer is not None:
+            started = time.perf_counter()
             self.images.write(index, self.renderer.render())
+            self.frame_seconds += time.perf_counter() - started
         if output["states"] or output["vtk"] or output["ply"]:
             state = sim.state()
             if output["states"]:
@@ -303,6 +306,8 @@ def summary_of(sim, cfg, arch, outputs, wall, status, message, stats) -> dict:
         "arch": arch,
         "frames": outputs.frames,
         "renderer": outputs.renderer.name if outputs.renderer else None,
+        "frame_seconds": outputs.frame_seconds,
+        "renderer_ms": getattr(outputs.renderer, "measured_ms", None),  # auto: what each renderer took
         "config": cfg.source,
         "final": {k: v for k, v in stats.items() if k != "problem"},
     }

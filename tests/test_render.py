@@ -1,5 +1,6 @@
-"""Both offscreen renderers draw the fluid where it is, and agree with each other; `auto` falls back to
-the software renderer where Vulkan is missing and says so once."""
+"""Both offscreen renderers draw the fluid where it is, and agree with each other; `auto` takes the
+faster of the two where both work, and falls back to the software renderer where Vulkan is missing,
+saying so once."""
 import json
 
 import imageio.v3 as iio
@@ -95,12 +96,15 @@ def test_auto_falls_back_to_software_without_vulkan(tmp_path):
     assert fluid_mask(image).mean() > 0.05
 
 
-def test_auto_uses_ggui_where_vulkan_works(tmp_path):
+def test_auto_takes_the_faster_renderer_where_vulkan_works(tmp_path):
     result, out = run_frame(tmp_path, "auto")
     assert result.returncode == 0, result.stderr
-    renderer = json.loads((out / "summary.json").read_text())["renderer"]
-    if renderer != "ggui":
+    summary = json.loads((out / "summary.json").read_text())
+    if summary["renderer_ms"] is None:
         skip_or_fail(f"no Vulkan here: {result.stderr.strip()}")
+    measured = summary["renderer_ms"]
+    assert set(measured) == {"ggui", "software"} and all(ms > 0 for ms in measured.values())
+    assert summary["renderer"] == min(measured, key=measured.get)
     assert "software renderer" not in result.stderr
     assert not (tmp_path / "imgui.ini").exists(), "GGUI's window layout file is no output of ours"
 

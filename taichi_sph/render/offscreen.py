@@ -1,8 +1,10 @@
 """Frames of a simulation as RGB arrays: GGUI in an invisible window (Vulkan), or, where no Vulkan can
-be had, the software renderer (software.py). `render.renderer = "auto"` tries GGUI and falls back."""
+be had, the software renderer (software.py). `render.renderer = "auto"` takes the faster of the two
+where both work, and falls back to software where GGUI does not."""
 import os
 import sys
 import tempfile
+import time
 
 import numpy as np
 
@@ -53,7 +55,9 @@ class VulkanUnavailable(RuntimeError):
 
 
 def make_renderer(sim, render: dict, source: str = "<config>"):
-    """The renderer `render.renderer` asks for; `auto` says once on stderr when it falls back."""
+    """The renderer `render.renderer` asks for. `auto`: where GGUI can render, both are timed on the
+    first frames and the faster kept (`measured_ms` on it says what each took); where it cannot, the
+    software renderer, which `auto` says once on stderr."""
     from .software import SoftwareRenderer
 
     args = (sim, render["width"], render["height"], render["color_by"])
@@ -61,13 +65,43 @@ def make_renderer(sim, render: dict, source: str = "<config>"):
     if choice == "software":
         return SoftwareRenderer(*args)
     try:
-        return OffscreenRenderer(*args)
+        ggui = OffscreenRenderer(*args)
     except VulkanUnavailable as e:
         if choice == "ggui":
             raise UserError(f'"ggui" needs Vulkan, which is not available here ({e}): expected "auto" or '
                             f'"software"', source=source, key="render.renderer") from None
         print(f"note: GGUI cannot render here ({e}); using the software renderer", file=sys.stderr)
         return SoftwareRenderer(*args)
+    if choice == "ggui":
+        return ggui
+    candidates = {"ggui": ggui, "software": SoftwareRenderer(*args)}
+    name, seconds = fastest({k: r.render for k, r in candidates.items()})
+    for other, renderer in candidates.items():
+        if other != name:
+            renderer.close()
+    chosen = candidates[name]
+    chosen.measured_ms = {k: 1e3 * t for k, t in seconds.items()}
+    return chosen
+
+
+def fastest(draws: dict, rounds: int = 3):
+    """The name of the fastest of `draws` (name → a function that draws a frame), and the best time of
+    each over `rounds` interleaved rounds, after one untimed call each (JIT compiling, first uploads).
+    Taken on the machine at hand: which one wins depends on it (lavapipe's GGUI against Taichi on
+    the CPU, a GPU's), and guessing it from the backend's name was wrong both ways."""
+    import taichi as ti
+
+    for draw in draws.values():
+        draw()
+    ti.sync()
+    best = {name: float("inf") for name in draws}
+    for _ in range(rounds):
+        for name, draw in draws.items():
+            started = time.perf_counter()
+            draw()
+            ti.sync()
+            best[name] = min(best[name], time.perf_counter() - started)
+    return min(best, key=best.get), best
 
 
 class _CapturedStderr:
