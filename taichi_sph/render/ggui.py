@@ -25,6 +25,7 @@ FIELDS = ("speed", "density", "pressure", "none")
 # splashing or wall-pressed particles do not turn the rest of the fluid one dark colour.
 COLOR_PERCENTILE = 0.99
 HISTOGRAM_BINS = 256
+FOV = 40  # 3D: the camera's vertical field of view, degrees
 
 
 def ensure_runtime_dir():
@@ -78,15 +79,12 @@ class ParticleView:
         v_ref = defaults.reference_speed(sim.config)
         self.floor = {"speed": 0.1 * v_ref, "density": 1e-3 * self.rest_density,
                       "pressure": 0.05 * 0.5 * self.rest_density * v_ref**2}
-        radius = float(render["particle_size"]) * spacing  # metres
+        self.radius_m = radius = float(render["particle_size"]) * spacing
         box_lower, box_upper = self.lower, self.upper
+        self.area = (0.0, 1.0)  # the columns the scene is framed in, as fractions of the width
         if self.dim == 2:
-            # Pixels per metre, with a small margin around the box.
-            extent = [hi - lo for lo, hi in zip(self.lower, self.upper)]
-            self.scale = 0.96 * min(width / extent[0], height / extent[1])
-            self.offset = [0.5 * (width - self.scale * extent[0]), 0.5 * (height - self.scale * extent[1])]
             self.pos = ti.Vector.field(2, ti.f32, cap)
-            self.radius = radius * self.scale / height  # canvas.circles: a fraction of the height
+            self._fit_2d()
             # The walls are drawn one particle radius out, where the discs of the fluid touching them end.
             box_lower = [a - radius for a in self.lower]
             box_upper = [a + radius for a in self.upper]
@@ -101,19 +99,47 @@ class ParticleView:
             self._box_to_canvas()
         self.obstacles = ObstacleView(self)
 
+    def fit(self, left: float = 0.0, right: float = 1.0):
+        """Frame the scene in the columns from `left` to `right` (fractions of the frame's width; the
+        window keeps its panel's strip free): 2D, the box fitted there; 3D, the camera aimed so the
+        container's centre is in the middle of the strip, and moved back so that it fits."""
+        self.area = (left, right)
+        if self.dim == 2:
+            self._fit_2d()
+            self._box_to_canvas()
+            self.obstacles.fit(self)
+        else:
+            self.orbit(*self.orbit_angles)
+
+    def _fit_2d(self):
+        # Pixels per metre, with a small margin around the box.
+        extent = [hi - lo for lo, hi in zip(self.lower, self.upper)]
+        left, right = self.area[0] * self.width, self.area[1] * self.width
+        self.scale = 0.96 * min((right - left) / extent[0], self.height / extent[1])
+        self.offset = [left + 0.5 * (right - left - self.scale * extent[0]),
+                       0.5 * (self.height - self.scale * extent[1])]
+        self.radius = self.radius_m * self.scale / self.height  # canvas.circles: a fraction of the height
+
     # --- 3D camera -----------------------------------------------------------------------------
     def orbit(self, azimuth: float, elevation: float, distance_scale: float = 1.0):
         """Point the camera at the container's centre from the given angles (degrees)."""
+        self.orbit_angles = (azimuth, elevation, distance_scale)
         centre = [0.5 * (lo + hi) for lo, hi in zip(self.lower, self.upper)]
         diag = math.dist(self.lower, self.upper)
-        d = 1.25 * diag * distance_scale
+        left, right = self.area
+        d = 1.25 * diag * distance_scale / (right - left)  # a narrower strip: further back
         az, el = math.radians(azimuth), math.radians(elevation)
-        eye = [centre[0] + d * math.cos(el) * math.sin(az), centre[1] + d * math.sin(el),
-               centre[2] + d * math.cos(el) * math.cos(az)]
+        # Aim beside the centre, along the camera's right, so that the centre lands in the middle of
+        # the strip: at normalised x = left + right - 1, i.e. P00 · (−shift) / d.
+        p00 = 1.0 / (math.tan(math.radians(FOV / 2)) * self.width / self.height)
+        shift = -(left + right - 1.0) * d / p00
+        target = [centre[0] + shift * math.cos(az), centre[1], centre[2] - shift * math.sin(az)]
+        eye = [target[0] + d * math.cos(el) * math.sin(az), target[1] + d * math.sin(el),
+               target[2] + d * math.cos(el) * math.cos(az)]
         self.camera.position(*eye)
-        self.camera.lookat(*centre)
+        self.camera.lookat(*target)
         self.camera.up(0.0, 1.0, 0.0)
-        self.camera.fov(40)
+        self.camera.fov(FOV)
 
     # --- 2D screen mapping (for the window's mouse and overlays) --------------------------------
     def screen_to_world(self, u: float, v: float) -> list[float]:

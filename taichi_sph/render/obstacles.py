@@ -78,18 +78,24 @@ class ObstacleView:
     def __init__(self, view):
         """`view`: the ParticleView whose frame the obstacles are drawn into."""
         self.dim = view.dim
-        tris = triangles(view.sim.config["obstacle"], self.dim)
+        self.world = tris = triangles(view.sim.config["obstacle"], self.dim)
         self.count = len(tris)
         if not self.count:
             return
-        if self.dim == 2:  # world → canvas coordinates in [0, 1]², as ParticleView maps particles
-            px = (tris - view.lower) * view.scale + view.offset
-            tris = (px / [view.width, view.height]).astype(np.float32)
         self.vertices = ti.Vector.field(tris.shape[1], ti.f32, self.count)
-        self.vertices.from_numpy(tris)
+        if self.dim == 2:
+            self.fit(view)
+        else:
+            self.vertices.from_numpy(tris)
         if self.dim == 3:
             self.normals = ti.Vector.field(3, ti.f32, self.count)
             self.normals.from_numpy(normals(view.sim.config["obstacle"]))
+
+    def fit(self, view):
+        """2D: world → canvas coordinates in [0, 1]², as the view maps particles now."""
+        if self.count and self.dim == 2:
+            px = (self.world - view.lower) * view.scale + view.offset
+            self.vertices.from_numpy((px / [view.width, view.height]).astype(np.float32))
 
     def draw(self, canvas=None, scene=None):
         if not self.count:

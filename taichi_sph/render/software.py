@@ -46,8 +46,9 @@ HALFWAY = _unit((LIGHT[0], LIGHT[1], LIGHT[2] + 1.0))  # Blinn's half vector, fo
 class SoftwareRenderer:
     name = "software"
 
-    def __init__(self, sim, width: int, height: int, color_by: str):
-        self.view = view = ParticleView(sim, width, height, color_by)
+    def __init__(self, sim, width: int, height: int, color_by: str, view: ParticleView | None = None):
+        """`view`: draw from this one (the window's, which it reframes and recolours), else a new one."""
+        self.view = view = view or ParticleView(sim, width, height, color_by)
         self.particles = view.particles
         self.dim = view.dim
         self.width, self.height = width, height
@@ -57,7 +58,6 @@ class SoftwareRenderer:
         self.owner = ti.field(ti.i32, (height, width))
         # Per particle: pixel column, pixel row (down), view depth (3D; 2D: 1), radius in pixels.
         self.screen = ti.Vector.field(4, ti.f32, self.particles.capacity)
-        self.radius_px = view.radius * height if self.dim == 2 else 0.0
         self.tiles_x, self.tiles_y = -(-width // TILE), -(-height // TILE)
         self.tiles = self.tiles_x * self.tiles_y
         self.tile_start = ti.field(ti.i32, self.tiles + 1)  # counts, then (scanned) where each begins
@@ -70,6 +70,7 @@ class SoftwareRenderer:
         if self.triangles:
             self.solid_depth = ti.field(ti.i32, (height, width))
             self.solid_owner = ti.field(ti.i32, (height, width))
+        self.display = None  # the frame as GGUI's canvas.set_image takes it, made when first asked for
 
     def close(self):
         """Nothing to release (the fields live as long as Taichi does)."""
@@ -80,11 +81,11 @@ class SoftwareRenderer:
         packed = self.rgb.to_numpy().astype("<u4", copy=False)
         return np.ascontiguousarray(packed.view(np.uint8).reshape(self.height, self.width, 4)[:, :, :3])
 
-    def draw(self):
-        """Draw the current state into `rgb`, on the device."""
-        self.view.update()
+    def draw(self, color_by: str | None = None):
+        """Draw the current state into `rgb`, on the device (coloured by `color_by`, else the view's)."""
+        self.view.update(color_by)
         if self.dim == 2:
-            self._project_2d()
+            self._project_2d(self.view.radius * self.height)
             self._tiles(0.0)
             self._lines_2d()
             if self.triangles:
@@ -99,6 +100,20 @@ class SoftwareRenderer:
                 self._solid_owner_pass(mvp, far)
                 self._solid_compose(ti.Vector(eye))
             self._lines_3d(mvp, far)
+
+    def to_display(self):
+        """The frame drawn last, as a (width, height) field of RGB bytes with y up: what GGUI's
+        `canvas.set_image` shows as it is."""
+        if self.display is None:
+            self.display = ti.Vector.field(3, ti.u8, (self.width, self.height))
+        self._to_display()
+        return self.display
+
+    @ti.kernel
+    def _to_display(self):
+        for x, y in self.display:
+            p = self.rgb[self.height - 1 - y, x]
+            self.display[x, y] = ti.Vector([p & 0xFF, (p >> 8) & 0xFF, (p >> 16) & 0xFF], ti.u8)
 
     def _camera(self):
         """GGUI's own camera matrices (row vectors: clip = [x, 1] V P), as one column-vector matrix."""
@@ -170,7 +185,7 @@ class SoftwareRenderer:
         q = -1
         if ti.static(self.dim == 2):
             ox, oy = col + 0.5 - s[0], row + 0.5 - s[1]
-            if ox * ox + oy * oy <= self.radius_px * self.radius_px:
+            if ox * ox + oy * oy <= s[3] * s[3]:
                 q = 0
         else:
             d = self._sphere_depth(s, col, row)
@@ -279,11 +294,11 @@ class SoftwareRenderer:
 
     # --- 2D ------------------------------------------------------------------------------------
     @ti.kernel
-    def _project_2d(self):
+    def _project_2d(self, radius_px: ti.f32):
         for i in range(self.particles.n[None]):
             centre = self.view.pos[i] * ti.Vector([self.width, self.height])
             # Rows count down from the top; the depth is any positive number (nothing is behind the camera).
-            self.screen[i] = ti.Vector([centre[0], self.height - centre[1], 1.0, self.radius_px])
+            self.screen[i] = ti.Vector([centre[0], self.height - centre[1], 1.0, radius_px])
 
     @ti.kernel
     def _lines_2d(self):
