@@ -236,3 +236,71 @@ def test_frames_with_parameter_changes_and_resets_replay_exactly(pointer_setup, 
     assert not np.array_equal(sim.state()["x"], states[0]["x"])
     for key in ("simulation.gravity", "fluid.viscosity"):
         sim.set(key, cfg.get(key))
+
+
+# --- which renderer the window uses, and where it frames the scene ----------------------------------
+class FakeDrawing:
+    def __init__(self, name):
+        self.name = name
+
+
+def test_the_window_keeps_the_renderer_whose_frames_were_fastest():
+    from taichi_sph.gui.drawing import Chooser
+
+    slow, fast = FakeDrawing("ggui"), FakeDrawing("software")
+    cost = {"ggui": [9.0, 0.30, 0.25, 0.32], "software": [5.0, 0.05, 0.08, 0.06]}  # first: compiling
+    chooser = Chooser([slow, fast], trials=3)
+    order = []
+    while chooser.chosen is None:
+        drawing = chooser.next()
+        order.append(drawing.name)
+        chooser.took(cost[drawing.name].pop(0))
+    assert order == ["ggui", "software"] * 4  # turn about, so that both see the same load
+    assert chooser.chosen is fast and chooser.next() is fast
+    assert chooser.status() == "renderer: software (ggui 250 ms, software 50 ms)"
+    # A compile that makes the first frame slow does not decide: only the later frames count.
+    chooser = Chooser([slow, fast], trials=1)
+    for seconds in (0.01, 9.0, 0.30, 0.05):
+        chooser.next()
+        chooser.took(seconds)
+    assert chooser.chosen is fast
+
+
+def test_a_renderer_asked_for_by_name_is_used_from_the_first_frame():
+    from taichi_sph.gui.drawing import Chooser
+
+    only = FakeDrawing("ggui")
+    chooser = Chooser([only])
+    assert chooser.chosen is only and chooser.next() is only
+    chooser.took(1.0)
+    assert chooser.status() == "renderer: ggui"
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_the_scene_is_framed_beside_the_panel_and_in_the_whole_window_without_it(dim):
+    from taichi_sph.gui import camera
+    from taichi_sph.render.ggui import ParticleView
+    from taichi_sph.render.software import _box_corners
+
+    blocks = [{"lower": [0.0] * dim, "upper": [0.4, 0.3, 0.3][:dim]}]
+    sim = simulation(scene(dim, blocks, fluid__spacing=0.05, domain__upper=[2.4, 1.4, 0.8][:dim]))
+    view = ParticleView(sim, 1280, 720)
+    corners = _box_corners(view.lower, view.upper)
+
+    def columns():
+        """Where the container's corners land across the window, as fractions of its width."""
+        if dim == 2:
+            return view.world_to_screen(corners)[:, 0]
+        return camera.project(view.camera, corners, 1280 / 720)[:, 0]
+
+    whole = columns()
+    edge = controls.PLACE[0]
+    view.fit(0.0, edge)
+    beside = columns()
+    assert beside.max() < edge and beside.min() > 0.0  # nothing under the panel, nothing cut off
+    # Shrunk only as much as the strip is narrower than the window, not to a corner.
+    assert beside.max() - beside.min() > 0.85 * edge * (whole.max() - whole.min())
+    centre = 0.5 * (beside.max() + beside.min())
+    assert abs(centre - 0.5 * edge) < 0.1 * edge
+    view.fit(0.0, 1.0)
+    np.testing.assert_allclose(columns(), whole, atol=1e-6)

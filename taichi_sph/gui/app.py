@@ -20,7 +20,8 @@ from ..io import files
 from ..render.ggui import ParticleView, ensure_runtime_dir
 from ..simulation import Simulation
 from .camera import OrbitCamera
-from .controls import Panel, Requests, handle_keys, live_keys, next_color
+from .controls import PLACE, Panel, Requests, handle_keys, live_keys, next_color
+from .drawing import Chooser, drawings
 from .overlay import Ring
 from .pacing import Pacer, SessionTiming
 from .pointer import Pointer
@@ -98,10 +99,12 @@ class App:
         self.scene_name = cfg.name
         self.sim = Simulation(cfg)
         self.view = ParticleView(self.sim, self.width, self.height, cfg["render"]["color_by"])
+        self._frame_scene()
+        self.chooser = Chooser(drawings(self.view, cfg["render"]["renderer"]))
         self.orbit = OrbitCamera(self.view) if self.sim.dim == 3 else None
         self.pointer = Pointer(self.sim, self.view, self.orbit)
         self.color_by = cfg["render"]["color_by"]
-        self.base_radius, self.particle_scale = self.view.radius, 1.0
+        self.particle_scale = 1.0
         # Read back from the fields: the f32 values round-trip exactly through the sliders.
         self.values = {key: self.sim.get(key) for key in live_keys(self.sim)}
         self.initial = dict(self.values)
@@ -151,6 +154,7 @@ class App:
             if self.save_state:
                 files.write_npz(self.save_state, self.sim.state())
         print(self.timing.summary(self.sim.n), file=sys.stderr)
+        print(self.chooser.status(), file=sys.stderr)
         if self.interrupted:
             print("interrupted", file=sys.stderr)
             return 130
@@ -177,6 +181,7 @@ class App:
             self.recorder.toggle(self.scene_name, self.width, self.height)
         if req.panel:
             self.panel.visible = not self.panel.visible
+            self._frame_scene()
         if req.next_color:
             self.color_by = next_color(self.color_by)  # each field keeps its own colour range
         if req.pause:
@@ -205,7 +210,8 @@ class App:
         self._check()
 
         self.view.radius = self.base_radius * self.particle_scale
-        self.view.draw(window, self.color_by)
+        drawing, drawn = self.chooser.next(), time.perf_counter()
+        drawing.draw(window, self.color_by)
         outline = self.pointer.outline()
         if outline is not None:
             self.ring.draw(window.get_canvas(), outline, self.pointer.mode)
@@ -213,11 +219,17 @@ class App:
             self.panel.check_place(window.get_image_buffer_as_numpy())
         self.recorder.capture(window)
         window.show()
+        self.chooser.took(time.perf_counter() - drawn)
 
         now = time.perf_counter()
         self.pacer.update(steps, step_seconds, now - self.last, dt)
         self.last, self.last_steps = now, steps
         return True
+
+    def _frame_scene(self):
+        """Frame the scene beside the panel while it shows, in the whole window while it is hidden."""
+        self.view.fit(0.0, PLACE[0] - 0.005 if self.panel.visible else 1.0)
+        self.base_radius = self.view.radius  # 2D: the disc size follows the framing
 
     def _view_changes(self) -> dict:
         """The view settings that changed since the last frame (all of them at first)."""
@@ -245,4 +257,5 @@ class App:
         return [f"{pacer.fps:.1f} FPS   {n:,} particles",
                 f"t = {self.sim.time:.3f} s   {pace}",
                 f"{steps} steps/frame   {rate / 1e6:.2f} M particle-steps/s",
-                f"max |v| = {self.max_speed:.2f} m/s"]
+                f"max |v| = {self.max_speed:.2f} m/s",
+                self.chooser.status()]

@@ -102,13 +102,15 @@ class ParticleView:
     def fit(self, left: float = 0.0, right: float = 1.0):
         """Frame the scene in the columns from `left` to `right` (fractions of the frame's width; the
         window keeps its panel's strip free): 2D, the box fitted there; 3D, the camera aimed so the
-        container's centre is in the middle of the strip, and moved back so that it fits."""
+        container's centre is in the middle of the strip, and moved back so that it fits. The particle
+        radius is reset to the config's (for that framing)."""
         self.area = (left, right)
         if self.dim == 2:
             self._fit_2d()
             self._box_to_canvas()
             self.obstacles.fit(self)
         else:
+            self.radius = self.radius_m
             self.orbit(*self.orbit_angles)
 
     def _fit_2d(self):

@@ -70,7 +70,7 @@ class SoftwareRenderer:
         if self.triangles:
             self.solid_depth = ti.field(ti.i32, (height, width))
             self.solid_owner = ti.field(ti.i32, (height, width))
-        self.display = None  # the frame as GGUI's canvas.set_image takes it, made when first asked for
+        self.display = None  # the frame as GGUI's canvas takes it (to_display), made when first asked for
 
     def close(self):
         """Nothing to release (the fields live as long as Taichi does)."""
@@ -101,19 +101,18 @@ class SoftwareRenderer:
                 self._solid_compose(ti.Vector(eye))
             self._lines_3d(mvp, far)
 
-    def to_display(self):
-        """The frame drawn last, as a (width, height) field of RGB bytes with y up: what GGUI's
-        `canvas.set_image` shows as it is."""
+    def to_display(self) -> np.ndarray:
+        """The frame drawn last as GGUI's canvas takes it: (width, height) RGBA8 pixels packed in u32,
+        y up. On the CPU the kernel writes straight into this host array."""
         if self.display is None:
-            self.display = ti.Vector.field(3, ti.u8, (self.width, self.height))
-        self._to_display()
+            self.display = np.zeros((self.width, self.height), np.uint32)
+        self._to_display(self.display)
         return self.display
 
     @ti.kernel
-    def _to_display(self):
-        for x, y in self.display:
-            p = self.rgb[self.height - 1 - y, x]
-            self.display[x, y] = ti.Vector([p & 0xFF, (p >> 8) & 0xFF, (p >> 16) & 0xFF], ti.u8)
+    def _to_display(self, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
+        for x, y in ti.ndrange(self.width, self.height):
+            out[x, y] = self.rgb[self.height - 1 - y, x] | ti.u32(0xFF000000)  # opaque
 
     def _camera(self):
         """GGUI's own camera matrices (row vectors: clip = [x, 1] V P), as one column-vector matrix."""
