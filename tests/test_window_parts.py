@@ -257,7 +257,7 @@ def test_the_window_keeps_the_renderer_whose_frames_were_fastest():
         chooser.took(cost[drawing.name].pop(0))
     assert order == ["ggui", "software"] * 4  # turn about, so that both see the same load
     assert chooser.chosen is fast and chooser.next() is fast
-    assert chooser.status() == "renderer: software (ggui 250 ms, software 50 ms)"
+    assert chooser.status() == "renderer: software 50 ms (ggui 250)"
     # A compile that makes the first frame slow does not decide: only the later frames count.
     chooser = Chooser([slow, fast], trials=1)
     for seconds in (0.01, 9.0, 0.30, 0.05):

@@ -79,5 +79,8 @@ class Chooser:
     def status(self) -> str:
         if self.chosen is None:
             return "renderer: timing ggui against software"
-        timed = [f"{name} {1e3 * t:.0f} ms" for name, t in self.best.items() if t < float("inf")]
-        return f"renderer: {self.chosen.name}" + (f" ({', '.join(timed)})" if len(timed) > 1 else "")
+        name = self.chosen.name
+        if self.best[name] == float("inf"):  # asked for by name: not timed
+            return f"renderer: {name}"
+        others = ", ".join(f"{other} {1e3 * t:.0f}" for other, t in self.best.items() if other != name)
+        return f"renderer: {name} {1e3 * self.best[name]:.0f} ms ({others})"  # short: the panel is narrow
