@@ -95,6 +95,7 @@ BOUNDARY_METHODS = ("reflect", "particles")
 OBSTACLE_SHAPES = ("box", "sphere")
 COLOR_FIELDS = ("speed", "density", "pressure", "none")
 RENDERERS = ("auto", "ggui", "software")
+STYLES = ("particles", "surface")
 FAULTS = ("none", "nan", "outside")
 
 P = Param
@@ -217,6 +218,10 @@ PARAMS: list[Param] = [
     P("render.renderer", "choice", "auto",
       "`ggui` (Vulkan), `software` (Taichi kernels, no Vulkan needed), or `auto`: the faster of the "
       "two, timed on the first frames, where Vulkan works, else software", choices=RENDERERS),
+    P("render.style", "choice", "particles",
+      "`particles` (spheres, discs), or in 3D `surface`: the water's surface, smoothed from the "
+      "particles, with reflection, absorption and foam (software renderer; `auto` uses it then)",
+      choices=STYLES),
     P("render.particle_size", "float", 0.7,
       "drawn particle radius, in units of fluid.spacing (over ½, neighbours overlap: the fluid reads "
       "as one body, not a lattice of dots)", lo=0.05, hi=5.0),

@@ -127,3 +127,36 @@ def test_a_fixed_colour_scale_is_kept():
     image = SoftwareRenderer(sim, 200, 100, "speed").render()
     fluid = image[fluid_mask(image)].astype(float)
     assert len(fluid) > 100 and np.abs(fluid - np.array(WATER[0]) * 255).max() <= 2
+
+
+def test_the_surface_style_draws_water_where_the_particles_project_and_nothing_elsewhere():
+    from taichi_sph.gui.camera import project
+    from taichi_sph.render.ggui import BACKGROUND, BOX_COLOR
+
+    sim = scene(3)
+    sim.advance(400)
+    renderer = SoftwareRenderer(sim, 200, 100, "speed")
+    particles = renderer.render()
+    renderer.view.style = "surface"
+    surface = renderer.render()
+    # Water: neither the background nor a container line (thin water is dark, so closer to the
+    # background than fluid_mask allows).
+    bg, box = (np.array(c) * 255 for c in (BACKGROUND, BOX_COLOR))
+    water = (np.linalg.norm(surface - bg, axis=-1) > 12) & (np.linalg.norm(surface - box, axis=-1) > 12)
+    # Where each particle's centre projects (the camera's own matrices, not the rasterizer's), water.
+    uv = project(renderer.view.camera, sim.state()["x"], 200 / 100)
+    cols, rows = (uv[:, 0] * 200).astype(int), ((1.0 - uv[:, 1]) * 100).astype(int)
+    inside = (0 <= cols) & (cols < 200) & (0 <= rows) & (rows < 100)
+    assert inside.mean() > 0.99
+    assert water[rows[inside], cols[inside]].mean() > 0.97
+    # Nowhere farther from a projected centre than a sphere's radius on screen: no water.
+    reach = int(np.ceil(renderer.screen.to_numpy()[:sim.n, 3].max())) + 1
+    near = np.zeros_like(water)
+    centres = np.zeros_like(water)
+    centres[rows[inside], cols[inside]] = True
+    for dr in range(-reach, reach + 1):
+        for dc in range(-reach, reach + 1):
+            near |= np.roll(np.roll(centres, dr, axis=0), dc, axis=1)
+    assert water.sum() > 200 and not (water & ~near).any()
+    # And it is not the particles' picture: the surface is shaded differently.
+    assert np.abs(surface.astype(int) - particles.astype(int))[water].mean() > 10

@@ -304,3 +304,22 @@ def test_the_scene_is_framed_beside_the_panel_and_in_the_whole_window_without_it
     assert abs(centre - 0.5 * edge) < 0.1 * edge
     view.fit(0.0, 1.0)
     np.testing.assert_allclose(columns(), whole, atol=1e-6)
+
+
+def test_w_asks_for_the_other_style_and_the_surface_is_drawn_by_the_software_renderer():
+    from taichi_sph.gui.drawing import Chooser
+    from taichi_sph.gui.replay import apply_view
+
+    req = controls.Requests()
+    controls.handle_keys(["w"], False, None, req)
+    assert req.style
+    ggui, software = FakeDrawing("ggui"), FakeDrawing("software")
+    chooser = Chooser([ggui, software], trials=1)
+    assert chooser.next("surface") is software
+    chooser.took(5.0)  # a surface frame times nothing
+    assert chooser.best == {"ggui": float("inf"), "software": float("inf")}
+    assert chooser.next() is ggui  # the timing goes on where it was
+    # A replay applies the style the input log recorded to its own view.
+    view = type("View", (), {"dim": 3, "style": "particles"})()
+    apply_view(view, {"style": "surface"}, 1.0)
+    assert view.style == "surface"

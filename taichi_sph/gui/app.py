@@ -184,6 +184,8 @@ class App:
             self._frame_scene()
         if req.next_color:
             self.color_by = next_color(self.color_by)  # each field keeps its own colour range
+        if req.style and self.sim.dim == 3:
+            self.view.style = "surface" if self.view.style == "particles" else "particles"
         if req.pause:
             self.paused = not self.paused
         if req.step:
@@ -210,7 +212,7 @@ class App:
         self._check()
 
         self.view.radius = self.base_radius * self.particle_scale
-        drawing, drawn = self.chooser.next(), time.perf_counter()
+        drawing, drawn = self.chooser.next(self.view.style), time.perf_counter()
         drawing.draw(window, self.color_by)
         outline = self.pointer.outline()
         if outline is not None:
@@ -233,7 +235,7 @@ class App:
 
     def _view_changes(self) -> dict:
         """The view settings that changed since the last frame (all of them at first)."""
-        current = {"color_by": self.color_by, "particle_scale": self.particle_scale}
+        current = {"color_by": self.color_by, "particle_scale": self.particle_scale, "style": self.view.style}
         if self.orbit is not None:
             current["camera"] = self.orbit.state()
         changed = {k: v for k, v in current.items() if self.recorded_view.get(k) != v}

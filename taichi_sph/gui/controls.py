@@ -25,6 +25,7 @@ HELP = (
     "Space: pause    Right: one step",
     "R: reset   C: colour   V: record video",
     "E: emitters on/off (scenes with [[emitter]])",
+    "W: 3D: particles / water surface",
     "H: hide this panel    Esc: quit",
 )
 HELP_3D = ("Middle or Shift+left drag: orbit", "Shift+right drag: zoom")
@@ -41,6 +42,7 @@ class Requests:
     record: bool = False  # toggle
     panel: bool = False  # toggle
     emitters: bool = False  # toggle every [[emitter]]
+    style: bool = False  # 3D: particles ↔ the water's surface
     quit: bool = False
     scene: str | None = None
     set: dict = field(default_factory=dict)  # live parameter changes, by config key
@@ -62,6 +64,8 @@ def handle_keys(keys: list[str], shift: bool, pointer, req: Requests):
             req.panel = True
         elif key == "e":
             req.emitters = True
+        elif key == "w":
+            req.style = True
         elif key == "Escape":
             req.quit = True
         elif key in ("Up", "Down"):

@@ -59,15 +59,18 @@ class Chooser:
         self.chosen = None if self.plan else candidates[0]
         self.current = None
 
-    def next(self):
-        if self.chosen is not None:
-            self.current = self.chosen
-        else:
-            self.current = self.plan.pop(0)
+    def next(self, style: str = "particles"):
+        """The drawing for this frame. The surface style only the software renderer draws: while it
+        is on, that one is used (and the timing waits)."""
+        software = [c for c in self.candidates if c.name == "software"]
+        if style == "surface" and software:
+            self.current = None
+            return software[0]
+        self.current = self.chosen if self.chosen is not None else self.plan.pop(0)
         return self.current
 
     def took(self, seconds: float):
-        if self.chosen is not None:  # one candidate only, or the trials are over
+        if self.chosen is not None or self.current is None:  # decided, or a surface frame
             return
         if self.warm > 0:
             self.warm -= 1

@@ -78,6 +78,8 @@ def apply_view(view, settings: dict | None, base_radius: float):
         view.color_by = settings["color_by"]
     if "particle_scale" in settings:
         view.radius = base_radius * settings["particle_scale"]
+    if "style" in settings:
+        view.style = settings["style"]
 
 
 # --- writing ----------------------------------------------------------------------------------------

@@ -61,6 +61,7 @@ class ParticleView:
         self.dim = sim.dim
         self.width, self.height = width, height
         self.color_by = color_by
+        self.style = sim.config["render"]["style"]  # "particles", or 3D "surface" (software renderer)
         dom, render = sim.config["domain"], sim.config["render"]
         self.lower = [float(a) for a in dom["lower"]]
         self.upper = [float(a) for a in dom["upper"]]

@@ -22,6 +22,7 @@ import math
 import numpy as np
 import taichi as ti
 
+from .. import defaults
 from ..scan import PrefixSum
 from .ggui import BACKGROUND, BOX_COLOR, ParticleView
 from .obstacles import COLOR as SOLID_COLOR
@@ -71,6 +72,7 @@ class SoftwareRenderer:
             self.solid_depth = ti.field(ti.i32, (height, width))
             self.solid_owner = ti.field(ti.i32, (height, width))
         self.display = None  # the frame as GGUI's canvas takes it (to_display), made when first asked for
+        self.surface = None  # 3D, render.style = "surface": its buffers, made when first drawn
 
     def close(self):
         """Nothing to release (the fields live as long as Taichi does)."""
@@ -94,6 +96,8 @@ class SoftwareRenderer:
             mvp, far, focal = self._camera()
             self._project(mvp, focal)
             self._tiles(far)
+            if self.view.style == "surface":
+                self._draw_surface(far, focal)
             if self.triangles:
                 eye = self.view.camera.curr_position.to_numpy().tolist()
                 self._solid_depth_pass(mvp, far)
@@ -356,6 +360,141 @@ class SoftwareRenderer:
                         if self._quantize(p[2], far) < self.depth[row, col]:
                             self._put(row, col, ti.Vector(BOX_COLOR))
 
+    # --- 3D: the water's surface (render.style = "surface") --------------------------------------
+    # Screen-space fluid rendering (after van der Laan, Green and Sainz 2009): the spheres' nearest
+    # depth (the tiles' depth buffer) is smoothed by a separable bilateral filter, so the spheres melt
+    # into one surface without blurring across its silhouettes; normals come from the smoothed depth;
+    # the thickness of water along each ray, splatted at quarter resolution, sets how much of the
+    # background shows through (Beer-Lambert, red absorbed first). Shading: Fresnel reflection of a
+    # simple sky, the refracted colour, a specular highlight, and white foam on particles that are
+    # isolated (under-dense) or fast.
+    def _draw_surface(self, far: float, focal: float):
+        if self.surface is None:
+            h, w = self.height, self.width
+            cells = (-(-h // THICK_CELL), -(-w // THICK_CELL))
+            self.surface = {"z": ti.field(ti.f32, (h, w)), "z2": ti.field(ti.f32, (h, w)),
+                            "splat": ti.field(ti.f32, cells), "thick": ti.field(ti.f32, cells)}
+        f = self.surface
+        eye = np.array(self.view.camera.curr_position.to_numpy(), float)
+        centre = 0.5 * (np.array(self.view.lower) + np.array(self.view.upper))
+        radius_px = self.view.radius * focal / max(float(np.linalg.norm(eye - centre)), 1e-9)
+        reach = max(2, int(round(SMOOTHING * radius_px)))  # a sphere's radius on screen, mid-container
+        self._linear_depth(f["z"], far)
+        self._thickness(f["splat"])
+        self._blur_cells(f["splat"], f["thick"])
+        self._bilateral(f["z"], f["z2"], 1, 0, reach)
+        self._bilateral(f["z2"], f["z"], 0, 1, reach)
+        v_ref = defaults.reference_speed(self.view.sim.config)
+        self._shade_surface(f["z"], f["thick"], focal, v_ref)
+
+    @ti.kernel
+    def _linear_depth(self, z: ti.template(), far: ti.f32):
+        for row, col in z:
+            q = self.depth[row, col]
+            z[row, col] = 0.0 if q == EMPTY else q / (DEPTH_LEVELS - 1) * far
+
+    @ti.kernel
+    def _thickness(self, thick: ti.template()):
+        for r, c in thick:
+            thick[r, c] = 0.0
+        cell = THICK_CELL * THICK_CELL
+        for i in range(self.particles.n[None]):
+            s = self.screen[i]
+            if s[2] > 0 and 0 <= s[0] < self.width and 0 <= s[1] < self.height:
+                # A sphere's volume spread over the pixels it covers: its mean chord, 4R/3, on each.
+                share = (4.0 / 3.0) * self.view.radius * math.pi * s[3] * s[3] / cell
+                ti.atomic_add(thick[ti.cast(s[1], ti.i32) // THICK_CELL, ti.cast(s[0], ti.i32) // THICK_CELL], share)
+
+    @ti.kernel
+    def _blur_cells(self, src: ti.template(), dst: ti.template()):
+        """The thickness splat (one cell per sphere) spread over each cell's 3 × 3 neighbourhood."""
+        for r, c in src:
+            t, cells = 0.0, 0.0
+            for a, b in ti.ndrange((-1, 2), (-1, 2)):
+                if 0 <= r + a < src.shape[0] and 0 <= c + b < src.shape[1]:
+                    t += src[r + a, c + b]
+                    cells += 1.0
+            dst[r, c] = t / cells
+
+    @ti.kernel
+    def _bilateral(self, src: ti.template(), dst: ti.template(), dr: ti.i32, dc: ti.i32, reach: ti.i32):
+        for row, col in src:
+            z0 = src[row, col]
+            out = z0
+            if z0 > 0:
+                sigma_z = 3.0 * self.view.radius  # depth steps larger than a few particles: an edge, kept
+                total, weight = 0.0, 0.0
+                for k in range(-reach, reach + 1):
+                    r, c = row + k * dr, col + k * dc
+                    if 0 <= r < self.height and 0 <= c < self.width:
+                        z = src[r, c]
+                        if z > 0:
+                            # Smooth bumps instead of Gaussians: no exp() in the innermost loop.
+                            x, y = k / (reach + 1.0), (z - z0) / sigma_z
+                            wk = (1.0 - x * x) * ti.max(1.0 - y * y, 0.0)
+                            total += wk * z
+                            weight += wk
+                out = total / weight
+            dst[row, col] = out
+
+    @ti.func
+    def _view_point(self, z: ti.template(), row, col, focal):
+        """The view-space point at a pixel of the smoothed depth (camera looking down −z)."""
+        d = z[row, col]
+        return ti.Vector([(col + 0.5 - 0.5 * self.width) / focal * d,
+                          -(row + 0.5 - 0.5 * self.height) / focal * d, -d])
+
+    @ti.func
+    def _side(self, z: ti.template(), row, col, dr, dc, focal):
+        """The smaller of the forward and backward differences of the surface along one axis."""
+        p = self._view_point(z, row, col, focal)
+        ahead = ti.Vector([0.0, 0.0, 0.0])
+        behind = ti.Vector([0.0, 0.0, 0.0])
+        r1, c1 = ti.min(row + dr, self.height - 1), ti.min(col + dc, self.width - 1)
+        r0, c0 = ti.max(row - dr, 0), ti.max(col - dc, 0)
+        has_ahead, has_behind = z[r1, c1] > 0, z[r0, c0] > 0
+        if has_ahead:
+            ahead = self._view_point(z, r1, c1, focal) - p
+        if has_behind:
+            behind = p - self._view_point(z, r0, c0, focal)
+        d = ahead
+        if not has_ahead or (has_behind and ti.abs(behind[2]) < ti.abs(ahead[2])):
+            d = behind
+        return d
+
+    @ti.kernel
+    def _shade_surface(self, z: ti.template(), thick: ti.template(), focal: ti.f32, v_ref: ti.f32):
+        light, half = ti.Vector(LIGHT), ti.Vector(HALFWAY)
+        for row, col in z:
+            if z[row, col] > 0:
+                dx = self._side(z, row, col, 0, 1, focal)
+                dy = self._side(z, row, col, -1, 0, focal)  # rows count down, y up
+                n = dx.cross(dy)
+                if n.norm() < 1e-12:
+                    n = ti.Vector([0.0, 0.0, 1.0])
+                n = n.normalized()
+                if n[2] < 0:
+                    n = -n
+                eye = -self._view_point(z, row, col, focal).normalized()
+                cos = ti.max(n.dot(eye), 0.0)
+                fresnel = 0.02 + 0.98 * (1.0 - cos) ** 5
+                reflected = 2.0 * n.dot(eye) * n - eye
+                sky = ti.Vector(HORIZON) + (ti.Vector(ZENITH) - ti.Vector(HORIZON)) * ti.max(reflected[1], 0.0)
+                # At most CLEAR of the background shows through: a thin sheet still reads as water.
+                through = CLEAR * ti.exp(-ti.Vector(ABSORPTION) * thick[row // THICK_CELL, col // THICK_CELL])
+                i = self.owner[row, col]
+                tint = ti.Vector(WATER_DEEP) * (0.6 + 0.4 * self.view.color[i])  # keeps color_by visible
+                water = tint * (1.0 - through) + ti.Vector(BACKGROUND) * through
+                c = water * (1.0 - fresnel) + sky * fresnel
+                c += SURFACE_SPECULAR * ti.max(n.dot(half), 0.0) ** 64 + 0.15 * ti.max(n.dot(light), 0.0) * tint
+                # Foam: spray (under-dense, alone) and fast water.
+                rho0 = self.view.rest_density
+                alone = ti.min(ti.max((0.6 * rho0 - self.particles.density[i]) / (0.3 * rho0), 0.0), 1.0)
+                fast = ti.min(ti.max((self.particles.v[i].norm() - v_ref) / v_ref, 0.0), 1.0)
+                foam = 0.7 * ti.max(alone, fast)
+                c = c * (1.0 - foam) + foam * ti.Vector(FOAM)
+                self._put(row, col, ti.min(c, 1.0))
+
     # --- obstacles -----------------------------------------------------------------------------
     @ti.func
     def _covers(self, a, b, c, col, row):
@@ -444,6 +583,17 @@ class SoftwareRenderer:
                 towards_eye = (eye - (v[0] + v[1] + v[2]) / 3.0).normalized()
                 light = AMBIENT + DIFFUSE * ti.abs(n.dot(towards_eye))  # two-sided, as GGUI's mesh
                 self._put(row, col, ti.min(ti.Vector(SOLID_COLOR) * light, 1.0))
+
+
+# The surface style's look, in linear RGB.
+THICK_CELL = 4  # pixels per side of a cell of the thickness buffer
+SMOOTHING = 2.0  # the bilateral filter's reach, in sphere radii on screen
+ABSORPTION = (6.0, 2.0, 0.9)  # per metre of water: red goes first
+WATER_DEEP = (0.08, 0.38, 0.62)  # the colour light scattered back by deep water takes
+HORIZON, ZENITH = (0.62, 0.70, 0.78), (0.20, 0.36, 0.62)
+FOAM = (0.92, 0.95, 0.97)
+CLEAR = 0.6
+SURFACE_SPECULAR = 0.9
 
 
 def _packed(color) -> int:
