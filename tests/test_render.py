@@ -160,3 +160,16 @@ def test_the_surface_style_draws_water_where_the_particles_project_and_nothing_e
     assert water.sum() > 200 and not (water & ~near).any()
     # And it is not the particles' picture: the surface is shaded differently.
     assert np.abs(surface.astype(int) - particles.astype(int))[water].mean() > 10
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_the_tiled_and_the_splatting_rasterizers_draw_the_same_frame(dim):
+    # The CPU bins to tiles, a GPU splats with per-pixel atomics (software.py, _tiles): one picture.
+    sim = scene(dim)
+    sim.advance(400)
+    tiled = SoftwareRenderer(sim, 200, 100, "speed")
+    splatted = SoftwareRenderer(sim, 200, 100, "speed")
+    splatted.tiled = False
+    a, b = tiled.render(), splatted.render()
+    assert fluid_mask(a).mean() > 0.03
+    assert np.array_equal(a, b)

@@ -10,12 +10,12 @@ renderers give the same picture up to shading details:
 - `[[obstacle]]` solids are GGUI's triangles (render/obstacles.py) rasterised: on top of the fluid
   in 2D (as canvas.triangles draws them), depth-tested against it and lit from the camera in 3D.
 
-The particles are binned to tiles of TILE×TILE pixels first (a count, a prefix sum and a scatter, with
-atomics per tile, not per pixel), then each tile is drawn by one thread, which owns its pixels: the
-depth test and the colouring need no atomics, and a pixel is written once. Splatting every particle
-straight into the frame with per-pixel atomics (the first version) cost 2-3 times as much on a CPU,
-most of it in the atomics of two passes over every footprint. The result does not depend on the order
-in which a tile meets its particles: the nearest wins, then the highest slot, as before.
+On a CPU the particles are binned to tiles of TILE×TILE pixels first (a count, a prefix sum and a
+scatter, with atomics per tile, not per pixel), then each tile is drawn by one thread, which owns its
+pixels: the depth test needs no atomics, and the tile's particles are taken nearest first, so hidden
+ones are turned away cheaply. Splatting every particle straight into the frame with per-pixel atomics
+cost 2-3 times as much on a CPU; on a GPU that splatting is what is done (see _tiles). Both give the
+same picture: the nearest wins each pixel, then the highest slot, in whatever order they come.
 """
 import math
 
@@ -59,6 +59,7 @@ class SoftwareRenderer:
         self.owner = ti.field(ti.i32, (height, width))
         # Per particle: pixel column, pixel row (down), view depth (3D; 2D: 1), radius in pixels.
         self.screen = ti.Vector.field(4, ti.f32, self.particles.capacity)
+        self.tiled = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)  # see _tiles
         self.tiles_x, self.tiles_y = -(-width // TILE), -(-height // TILE)
         self.tiles = self.tiles_x * self.tiles_y
         self.tile_start = ti.field(ti.i32, self.tiles + 1)  # counts, then (scanned) where each begins
@@ -138,13 +139,44 @@ class SoftwareRenderer:
 
     # --- tiles ---------------------------------------------------------------------------------
     def _tiles(self, far: float):
-        """Bin the particles to tiles, then draw every tile: depth, owner and colour of its pixels."""
-        self._bin_count()
-        total = int(self.tile_start[self.tiles])
-        if total > self.bins.shape[0]:  # a close camera: big spheres cover many tiles
-            self.bins = ti.field(ti.i32, max(total, 2 * self.bins.shape[0]))
-        self._bin_fill(self.bins)
-        self._draw_tiles(self.bins, far)
+        """Depth and owner of every pixel, then its colour. On a CPU: bin the particles to tiles and
+        draw each tile in one thread. On a GPU, thousands of threads want work and atomics are cheap:
+        every particle splats its own footprint, with atomics per pixel (one thread per tile also
+        lost fragments of tiles holding thousands of particles on lavapipe's Vulkan)."""
+        if self.tiled:
+            self._bin_count()
+            total = int(self.tile_start[self.tiles])
+            if total > self.bins.shape[0]:  # a close camera: big spheres cover many tiles
+                self.bins = ti.field(ti.i32, max(total, 2 * self.bins.shape[0]))
+            self._bin_fill(self.bins)
+            self._draw_tiles(self.bins, far)
+        else:
+            self._splat_depth(far)
+            self._splat_owner(far)
+        self._compose()
+
+    @ti.kernel
+    def _splat_depth(self, far: ti.f32):
+        for row, col in self.depth:
+            self.depth[row, col] = EMPTY
+            self.owner[row, col] = -1
+        for i in range(self.particles.n[None]):
+            s = self.screen[i]
+            c_lo, c_hi, r_lo, r_hi = self._footprint(i)
+            for row, col in ti.ndrange((r_lo, r_hi + 1), (c_lo, c_hi + 1)):
+                q = self._fragment(s, col, row, far)
+                if q >= 0:
+                    ti.atomic_min(self.depth[row, col], q)
+
+    @ti.kernel
+    def _splat_owner(self, far: ti.f32):
+        for i in range(self.particles.n[None]):
+            s = self.screen[i]
+            c_lo, c_hi, r_lo, r_hi = self._footprint(i)
+            for row, col in ti.ndrange((r_lo, r_hi + 1), (c_lo, c_hi + 1)):
+                q = self._fragment(s, col, row, far)
+                if q >= 0 and q == self.depth[row, col]:
+                    ti.atomic_max(self.owner[row, col], i)
 
     @ti.func
     def _footprint(self, i):
@@ -215,7 +247,9 @@ class SoftwareRenderer:
                 item = bins[a]
                 key = self._order_key(item)
                 b = a
-                while b >= start + gap and self._order_key(bins[b - gap]) > key:
+                # Taichi's `and` evaluates both sides: clamp, so no read ever leaves the segment
+                # (on a GPU another thread is sorting the next one).
+                while b >= start + gap and self._order_key(bins[ti.max(b - gap, start)]) > key:
                     bins[b] = bins[b - gap]
                     b -= gap
                 bins[b] = item
@@ -232,7 +266,6 @@ class SoftwareRenderer:
     @ti.kernel
     def _draw_tiles(self, bins: ti.template(), far: ti.f32):
         # A tile's cost varies with its particles: hand them out one by one, not in even shares.
-        background = ti.static(_packed(BACKGROUND))
         ti.loop_config(block_dim=1)
         for t in range(self.tiles):
             ty, tx = t // self.tiles_x, t % self.tiles_x
@@ -243,8 +276,6 @@ class SoftwareRenderer:
                 for col in range(col0, col1):
                     self.depth[row, col] = EMPTY
                     self.owner[row, col] = -1
-                    if start == end:  # most of a 2D frame: no particle, the background and done
-                        self.rgb[row, col] = background
             self._sort(bins, start, end)
             farthest = EMPTY
             for k in range(start, end):
@@ -273,13 +304,15 @@ class SoftwareRenderer:
                                     self.owner[row, col] = i
                 if (k - start) % 16 == 15:
                     farthest = self._farthest(row0, row1, col0, col1)
-            if start < end:
-                for row in range(row0, row1):
-                    for col in range(col0, col1):
-                        if self.owner[row, col] >= 0:
-                            self._put(row, col, self._shade(row, col))
-                        else:
-                            self.rgb[row, col] = background
+
+    @ti.kernel
+    def _compose(self):
+        background = ti.static(_packed(BACKGROUND))
+        for row, col in self.rgb:
+            if self.owner[row, col] >= 0:
+                self._put(row, col, self._shade(row, col))
+            else:
+                self.rgb[row, col] = background
 
     @ti.func
     def _shade(self, row, col):
