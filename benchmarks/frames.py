@@ -4,7 +4,7 @@
                                           [--set KEY=VALUE ...] [--arch cpu] [--no-ggui] [--json FILE]
 
 For each config: advance N steps (so the fluid has spread and splashed), then draw the same state
-with every renderer, R rounds interleaved (each round draws one frame with each renderer), and report
+with every renderer (in 3D also the software renderer's surface style), R rounds interleaved (each round draws one frame with each renderer), and report
 the best and the median frame time. The reference is the software renderer as committed at REV
 (default `main`; or a file of another version), loaded into this same process: on a shared machine, only a comparison in
 one process, interleaved, sees the same load. The reference's frame is also compared pixel by pixel
@@ -90,6 +90,9 @@ def main():
         r = cfg["render"]
         size = (sim, r["width"], r["height"], r["color_by"])
         renderers = {"software": SoftwareRenderer(*size), f"software@{args.reference}": Reference(*size)}
+        if sim.dim == 3:
+            renderers["software surface"] = SoftwareRenderer(*size)
+            renderers["software surface"].view.style = "surface"
         if not args.no_ggui:
             from taichi_sph.render.offscreen import OffscreenRenderer, VulkanUnavailable
 
