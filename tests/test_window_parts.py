@@ -317,6 +317,7 @@ def test_w_asks_for_the_other_style_and_the_surface_is_drawn_by_the_software_ren
     chooser = Chooser([ggui, software], trials=1)
     assert chooser.next("surface") is software
     chooser.took(5.0)  # a surface frame times nothing
+    assert chooser.status() == "renderer: software (surface style)"
     assert chooser.best == {"ggui": float("inf"), "software": float("inf")}
     assert chooser.next() is ggui  # the timing goes on where it was
     # A replay applies the style the input log recorded to its own view.

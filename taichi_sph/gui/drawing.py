@@ -57,13 +57,15 @@ class Chooser:
         self.plan = [c for _ in range(trials + 1) for c in candidates] if len(candidates) > 1 else []
         self.warm = len(candidates)  # the first frame of each is not timed
         self.chosen = None if self.plan else candidates[0]
-        self.current = None
+        self.current = None  # the drawing handed out last, if it is being timed
+        self.surface = False  # the last frame was the surface style's
 
     def next(self, style: str = "particles"):
         """The drawing for this frame. The surface style only the software renderer draws: while it
         is on, that one is used (and the timing waits)."""
         software = [c for c in self.candidates if c.name == "software"]
-        if style == "surface" and software:
+        self.surface = style == "surface" and bool(software)
+        if self.surface:
             self.current = None
             return software[0]
         self.current = self.chosen if self.chosen is not None else self.plan.pop(0)
@@ -80,6 +82,8 @@ class Chooser:
             self.chosen = min(self.candidates, key=lambda c: self.best[c.name])
 
     def status(self) -> str:
+        if self.surface:
+            return "renderer: software (surface style)"
         if self.chosen is None:
             return "renderer: timing ggui against software"
         name = self.chosen.name
