@@ -4,12 +4,13 @@
                                           [--set KEY=VALUE ...] [--arch cpu] [--no-ggui] [--json FILE]
 
 For each config: advance N steps (so the fluid has spread and splashed), then draw the same state
-with every renderer (in 3D also the software renderer's surface style), R rounds interleaved (each round draws one frame with each renderer), and report
-the best and the median frame time. The reference is the software renderer as committed at REV
-(default `main`; or a file of another version), loaded into this same process: on a shared machine, only a comparison in
-one process, interleaved, sees the same load. The reference's frame is also compared pixel by pixel
-with the current one (max and mean absolute difference over the RGB channels, and the share of pixels
-that differ by more than 8 levels in any channel).
+with every renderer (in 3D also the software renderer's surface style), R rounds interleaved (each
+round draws one frame with each renderer), and report the best and the median frame time. The
+reference is the software renderer as committed at REV (default `main`; or a file of another
+version), loaded into this same process: on a shared machine, only a comparison in one process,
+interleaved, sees the same load. The reference's frame is also compared pixel by pixel with the
+current one (max and mean absolute difference over the RGB channels, and the share of pixels that
+differ by more than 8 levels in any channel).
 """
 import argparse
 import importlib.util
