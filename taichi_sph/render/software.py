@@ -153,7 +153,7 @@ class SoftwareRenderer:
         else:
             self._splat_depth(far)
             self._splat_owner(far)
-        self._compose()
+            self._compose()
 
     @ti.kernel
     def _splat_depth(self, far: ti.f32):
@@ -304,15 +304,22 @@ class SoftwareRenderer:
                                     self.owner[row, col] = i
                 if (k - start) % 16 == 15:
                     farthest = self._farthest(row0, row1, col0, col1)
+            # Coloured while the tile's pixels are in cache; an empty tile is only background.
+            for row in range(row0, row1):
+                for col in range(col0, col1):
+                    self._compose_pixel(row, col)
 
     @ti.kernel
     def _compose(self):
-        background = ti.static(_packed(BACKGROUND))
         for row, col in self.rgb:
-            if self.owner[row, col] >= 0:
-                self._put(row, col, self._shade(row, col))
-            else:
-                self.rgb[row, col] = background
+            self._compose_pixel(row, col)
+
+    @ti.func
+    def _compose_pixel(self, row, col):
+        if self.owner[row, col] >= 0:
+            self._put(row, col, self._shade(row, col))
+        else:
+            self.rgb[row, col] = BACKGROUND_PACKED
 
     @ti.func
     def _shade(self, row, col):
@@ -633,6 +640,9 @@ def _packed(color) -> int:
     """A colour as `rgb` stores it (SoftwareRenderer._put, computed once on the host)."""
     b = np.clip(np.float32(color) * np.float32(255.0) + np.float32(0.5), 0, 255).astype(np.uint32)
     return int(b[0] | b[1] << 8 | b[2] << 16)
+
+
+BACKGROUND_PACKED = _packed(BACKGROUND)
 
 
 def _box_corners(lower, upper) -> np.ndarray:
