@@ -1,5 +1,6 @@
-"""Both offscreen renderers draw the fluid where it is, and agree with each other; `auto` falls back to
-the software renderer where Vulkan is missing and says so once."""
+"""Both offscreen renderers draw the fluid where it is, and agree with each other; `auto` takes the
+faster of the two where both work, and falls back to the software renderer where Vulkan is missing,
+saying so once."""
 import json
 
 import imageio.v3 as iio
@@ -95,12 +96,15 @@ def test_auto_falls_back_to_software_without_vulkan(tmp_path):
     assert fluid_mask(image).mean() > 0.05
 
 
-def test_auto_uses_ggui_where_vulkan_works(tmp_path):
+def test_auto_takes_the_faster_renderer_where_vulkan_works(tmp_path):
     result, out = run_frame(tmp_path, "auto")
     assert result.returncode == 0, result.stderr
-    renderer = json.loads((out / "summary.json").read_text())["renderer"]
-    if renderer != "ggui":
+    summary = json.loads((out / "summary.json").read_text())
+    if summary["renderer_ms"] is None:
         skip_or_fail(f"no Vulkan here: {result.stderr.strip()}")
+    measured = summary["renderer_ms"]
+    assert set(measured) == {"ggui", "software"} and all(ms > 0 for ms in measured.values())
+    assert summary["renderer"] == min(measured, key=measured.get)
     assert "software renderer" not in result.stderr
     assert not (tmp_path / "imgui.ini").exists(), "GGUI's window layout file is no output of ours"
 
@@ -123,3 +127,49 @@ def test_a_fixed_colour_scale_is_kept():
     image = SoftwareRenderer(sim, 200, 100, "speed").render()
     fluid = image[fluid_mask(image)].astype(float)
     assert len(fluid) > 100 and np.abs(fluid - np.array(WATER[0]) * 255).max() <= 2
+
+
+def test_the_surface_style_draws_water_where_the_particles_project_and_nothing_elsewhere():
+    from taichi_sph.gui.camera import project
+    from taichi_sph.render.ggui import BACKGROUND, BOX_COLOR
+
+    sim = scene(3)
+    sim.advance(400)
+    renderer = SoftwareRenderer(sim, 200, 100, "speed")
+    particles = renderer.render()
+    renderer.view.style = "surface"
+    surface = renderer.render()
+    # Water: neither the background nor a container line (thin water is dark, so closer to the
+    # background than fluid_mask allows).
+    bg, box = (np.array(c) * 255 for c in (BACKGROUND, BOX_COLOR))
+    water = (np.linalg.norm(surface - bg, axis=-1) > 12) & (np.linalg.norm(surface - box, axis=-1) > 12)
+    # Where each particle's centre projects (the camera's own matrices, not the rasterizer's), water.
+    uv = project(renderer.view.camera, sim.state()["x"], 200 / 100)
+    cols, rows = (uv[:, 0] * 200).astype(int), ((1.0 - uv[:, 1]) * 100).astype(int)
+    inside = (0 <= cols) & (cols < 200) & (0 <= rows) & (rows < 100)
+    assert inside.mean() > 0.99
+    assert water[rows[inside], cols[inside]].mean() > 0.97
+    # Nowhere farther from a projected centre than a sphere's radius on screen: no water.
+    reach = int(np.ceil(renderer.screen.to_numpy()[:sim.n, 3].max())) + 1
+    near = np.zeros_like(water)
+    centres = np.zeros_like(water)
+    centres[rows[inside], cols[inside]] = True
+    for dr in range(-reach, reach + 1):
+        for dc in range(-reach, reach + 1):
+            near |= np.roll(np.roll(centres, dr, axis=0), dc, axis=1)
+    assert water.sum() > 200 and not (water & ~near).any()
+    # And it is not the particles' picture: the surface is shaded differently.
+    assert np.abs(surface.astype(int) - particles.astype(int))[water].mean() > 10
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_the_tiled_and_the_splatting_rasterizers_draw_the_same_frame(dim):
+    # The CPU bins to tiles, a GPU splats with per-pixel atomics (software.py, _tiles): one picture.
+    sim = scene(dim)
+    sim.advance(400)
+    tiled = SoftwareRenderer(sim, 200, 100, "speed")
+    splatted = SoftwareRenderer(sim, 200, 100, "speed")
+    splatted.tiled = False
+    a, b = tiled.render(), splatted.render()
+    assert fluid_mask(a).mean() > 0.03
+    assert np.array_equal(a, b)

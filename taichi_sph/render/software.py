@@ -4,22 +4,32 @@ It draws what GGUI draws, from the same ParticleView (colours, 2D framing, 3D ca
 renderers give the same picture up to shading details:
 - 2D: every particle is a disc splatted into the frame (the highest slot wins where discs overlap,
   as in canvas.circles, which draws later vertices on top);
-- 3D: every particle is a shaded sphere impostor, depth-tested through an integer depth buffer
-  (atomic_min on i32 works on every backend), the nearest one winning each pixel;
+- 3D: every particle is a shaded sphere impostor, depth-tested through an integer depth buffer, the
+  nearest one winning each pixel (the highest slot among equally near ones);
 - the container edges are drawn as lines, behind the fluid in 2D and depth-tested in 3D;
 - `[[obstacle]]` solids are GGUI's triangles (render/obstacles.py) rasterised: on top of the fluid
   in 2D (as canvas.triangles draws them), depth-tested against it and lit from the camera in 3D.
+
+On a CPU the particles are binned to tiles of TILE×TILE pixels first (a count, a prefix sum and a
+scatter, with atomics per tile, not per pixel), then each tile is drawn by one thread, which owns its
+pixels: the depth test needs no atomics, and the tile's particles are taken nearest first, so hidden
+ones are turned away cheaply. Splatting every particle straight into the frame with per-pixel atomics
+cost 2-3 times as much on a CPU; on a GPU that splatting is what is done (see _tiles). Both give the
+same picture: the nearest wins each pixel, then the highest slot, in whatever order they come.
 """
 import math
 
 import numpy as np
 import taichi as ti
 
+from .. import defaults
+from ..scan import PrefixSum
 from .ggui import BACKGROUND, BOX_COLOR, ParticleView
 from .obstacles import COLOR as SOLID_COLOR
 
 DEPTH_LEVELS = 1 << 30  # the depth buffer's resolution between the camera and the far plane
 EMPTY = 0x7FFFFFFF
+TILE = 16  # pixels per side of a tile: a typical sphere (5-10 px across) falls into 1-4 of them
 AMBIENT, DIFFUSE, SPECULAR = 0.45, 0.65, 0.20
 
 
@@ -37,51 +47,77 @@ HALFWAY = _unit((LIGHT[0], LIGHT[1], LIGHT[2] + 1.0))  # Blinn's half vector, fo
 class SoftwareRenderer:
     name = "software"
 
-    def __init__(self, sim, width: int, height: int, color_by: str):
-        self.view = view = ParticleView(sim, width, height, color_by)
+    def __init__(self, sim, width: int, height: int, color_by: str, view: ParticleView | None = None):
+        """`view`: draw from this one (the window's, which it reframes and recolours), else a new one."""
+        self.view = view = view or ParticleView(sim, width, height, color_by)
         self.particles = view.particles
         self.dim = view.dim
         self.width, self.height = width, height
-        self.image = ti.Vector.field(3, ti.f32, (height, width))
+        # The frame, a pixel per u32 (r | g << 8 | b << 16): read back as bytes, with no conversion.
+        self.rgb = ti.field(ti.u32, (height, width))
         self.depth = ti.field(ti.i32, (height, width))
         self.owner = ti.field(ti.i32, (height, width))
-        # Per particle: pixel column, pixel row (down), view depth, radius in pixels.
+        # Per particle: pixel column, pixel row (down), view depth (3D; 2D: 1), radius in pixels.
         self.screen = ti.Vector.field(4, ti.f32, self.particles.capacity)
-        self.radius_px = view.radius * height if self.dim == 2 else 0.0
-        self.reach = int(math.ceil(self.radius_px)) + 1  # 2D: the half-size of a disc's pixel square
+        self.tiled = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)  # see _tiles
+        self.tiles_x, self.tiles_y = -(-width // TILE), -(-height // TILE)
+        self.tiles = self.tiles_x * self.tiles_y
+        self.tile_start = ti.field(ti.i32, self.tiles + 1)  # counts, then (scanned) where each begins
+        self.cursor = ti.field(ti.i32, self.tiles)
+        self.scan = PrefixSum(self.tiles)
+        self.bins = ti.field(ti.i32, 4 * self.particles.capacity)  # particle slots, tile after tile
         self.edges = view.box.shape[0] // 2
         self.solids = view.obstacles  # the triangles GGUI draws
         self.triangles = self.solids.count // 3
         if self.triangles:
             self.solid_depth = ti.field(ti.i32, (height, width))
             self.solid_owner = ti.field(ti.i32, (height, width))
+        self.display = None  # the frame as GGUI's canvas takes it (to_display), made when first asked for
+        self.surface = None  # 3D, render.style = "surface": its buffers, made when first drawn
 
     def close(self):
         """Nothing to release (the fields live as long as Taichi does)."""
 
     def render(self) -> np.ndarray:
         """The current state as an (height, width, 3) uint8 image, top row first."""
-        self.view.update()
-        self._clear()
+        self.draw()
+        packed = self.rgb.to_numpy().astype("<u4", copy=False)
+        return np.ascontiguousarray(packed.view(np.uint8).reshape(self.height, self.width, 4)[:, :, :3])
+
+    def draw(self, color_by: str | None = None):
+        """Draw the current state into `rgb`, on the device (coloured by `color_by`, else the view's)."""
+        self.view.update(color_by)
         if self.dim == 2:
-            self._splat_discs()
-            self._compose(0.0)
+            self._project_2d(self.view.radius * self.height)
+            self._tiles(0.0)
             self._lines_2d()
             if self.triangles:
                 self._solids_2d()
         else:
             mvp, far, focal = self._camera()
             self._project(mvp, focal)
-            self._depth_pass(far)
-            self._owner_pass(far)
-            self._compose(1.0)
+            self._tiles(far)
+            if self.view.style == "surface":
+                self._draw_surface(far, focal)
             if self.triangles:
                 eye = self.view.camera.curr_position.to_numpy().tolist()
                 self._solid_depth_pass(mvp, far)
                 self._solid_owner_pass(mvp, far)
                 self._solid_compose(ti.Vector(eye))
             self._lines_3d(mvp, far)
-        return np.clip(self.image.to_numpy() * 255.0 + 0.5, 0, 255).astype(np.uint8)
+
+    def to_display(self) -> np.ndarray:
+        """The frame drawn last as GGUI's canvas takes it: (width, height) RGBA8 pixels packed in u32,
+        y up. On the CPU the kernel writes straight into this host array."""
+        if self.display is None:
+            self.display = np.zeros((self.width, self.height), np.uint32)
+        self._to_display(self.display)
+        return self.display
+
+    @ti.kernel
+    def _to_display(self, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
+        for x, y in ti.ndrange(self.width, self.height):
+            out[x, y] = self.rgb[self.height - 1 - y, x] | ti.u32(0xFF000000)  # opaque
 
     def _camera(self):
         """GGUI's own camera matrices (row vectors: clip = [x, 1] V P), as one column-vector matrix."""
@@ -95,27 +131,217 @@ class SoftwareRenderer:
         focal = 0.5 * self.height * proj[1, 1]  # pixels per unit of x/depth
         return ti.Matrix(mvp.astype(np.float32).tolist()), far, focal
 
+    @ti.func
+    def _put(self, row, col, c):
+        """Store colour c (components in [0, 1]) at a pixel, rounded as NumPy's clip(255 c + 0.5)."""
+        b = ti.cast(ti.min(ti.max(c, 0.0) * 255.0 + 0.5, 255.0), ti.u32)
+        self.rgb[row, col] = b[0] | (b[1] << 8) | (b[2] << 16)
+
+    # --- tiles ---------------------------------------------------------------------------------
+    def _tiles(self, far: float):
+        """Depth and owner of every pixel, then its colour. On a CPU: bin the particles to tiles and
+        draw each tile in one thread. On a GPU, thousands of threads want work and atomics are cheap:
+        every particle splats its own footprint, with atomics per pixel (one thread per tile also
+        lost fragments of tiles holding thousands of particles on lavapipe's Vulkan)."""
+        if self.tiled:
+            self._bin_count()
+            total = int(self.tile_start[self.tiles])
+            if total > self.bins.shape[0]:  # a close camera: big spheres cover many tiles
+                self.bins = ti.field(ti.i32, max(total, 2 * self.bins.shape[0]))
+            self._bin_fill(self.bins)
+            self._draw_tiles(self.bins, far)
+        else:
+            self._splat_depth(far)
+            self._splat_owner(far)
+            self._compose()
+
     @ti.kernel
-    def _clear(self):
-        for r, c in self.image:
-            self.image[r, c] = ti.Vector(BACKGROUND)
-            self.depth[r, c] = EMPTY
-            self.owner[r, c] = -1
+    def _splat_depth(self, far: ti.f32):
+        for row, col in self.depth:
+            self.depth[row, col] = EMPTY
+            self.owner[row, col] = -1
+        for i in range(self.particles.n[None]):
+            s = self.screen[i]
+            c_lo, c_hi, r_lo, r_hi = self._footprint(i)
+            for row, col in ti.ndrange((r_lo, r_hi + 1), (c_lo, c_hi + 1)):
+                q = self._fragment(s, col, row, far)
+                if q >= 0:
+                    ti.atomic_min(self.depth[row, col], q)
+
+    @ti.kernel
+    def _splat_owner(self, far: ti.f32):
+        for i in range(self.particles.n[None]):
+            s = self.screen[i]
+            c_lo, c_hi, r_lo, r_hi = self._footprint(i)
+            for row, col in ti.ndrange((r_lo, r_hi + 1), (c_lo, c_hi + 1)):
+                q = self._fragment(s, col, row, far)
+                if q >= 0 and q == self.depth[row, col]:
+                    ti.atomic_max(self.owner[row, col], i)
+
+    @ti.func
+    def _footprint(self, i):
+        """Particle i's square of pixels (columns c_lo..c_hi, rows r_lo..r_hi) clipped to the frame:
+        empty (lo > hi) off screen, and for a particle behind the camera or not a number."""
+        s = self.screen[i]
+        c_lo, c_hi, r_lo, r_hi = 0, -1, 0, -1
+        if s[2] > 0 and s[3] < 4.0 * (self.width + self.height):
+            reach = ti.ceil(s[3]) + 1.0
+            c0 = ti.min(ti.max(ti.floor(s[0]), -2.0 * self.width), 3.0 * self.width)
+            r0 = ti.min(ti.max(ti.floor(s[1]), -2.0 * self.height), 3.0 * self.height)
+            c_lo = ti.max(ti.cast(c0 - reach, ti.i32), 0)
+            c_hi = ti.min(ti.cast(c0 + reach, ti.i32), self.width - 1)
+            r_lo = ti.max(ti.cast(r0 - reach, ti.i32), 0)
+            r_hi = ti.min(ti.cast(r0 + reach, ti.i32), self.height - 1)
+        return c_lo, c_hi, r_lo, r_hi
+
+    @ti.kernel
+    def _bin_count(self):
+        for t in range(self.tiles + 1):
+            self.tile_start[t] = 0
+        for i in range(self.particles.n[None]):
+            c_lo, c_hi, r_lo, r_hi = self._footprint(i)
+            for ty, tx in ti.ndrange((r_lo // TILE, r_hi // TILE + 1), (c_lo // TILE, c_hi // TILE + 1)):
+                ti.atomic_add(self.tile_start[ty * self.tiles_x + tx], 1)
+        self.scan.run(self.tile_start)
+        for t in range(self.tiles):
+            self.cursor[t] = self.tile_start[t]
+
+    @ti.kernel
+    def _bin_fill(self, bins: ti.template()):
+        for i in range(self.particles.n[None]):
+            c_lo, c_hi, r_lo, r_hi = self._footprint(i)
+            for ty, tx in ti.ndrange((r_lo // TILE, r_hi // TILE + 1), (c_lo // TILE, c_hi // TILE + 1)):
+                bins[ti.atomic_add(self.cursor[ty * self.tiles_x + tx], 1)] = i
+
+    @ti.func
+    def _fragment(self, s, col, row, far):
+        """The quantised depth at pixel (col, row) of the particle whose screen entry is s, or -1
+        where it does not cover the pixel."""
+        q = -1
+        if ti.static(self.dim == 2):
+            ox, oy = col + 0.5 - s[0], row + 0.5 - s[1]
+            if ox * ox + oy * oy <= s[3] * s[3]:
+                q = 0
+        else:
+            d = self._sphere_depth(s, col, row)
+            if d > 0:
+                q = self._quantize(d, far)
+        return q
+
+    @ti.func
+    def _order_key(self, i):
+        """Tiles draw their particles in increasing key: nearest first (3D), highest slot first (2D),
+        so that the winner of a pixel usually comes first and the rest are turned away cheaply."""
+        key = 0.0
+        if ti.static(self.dim == 2):
+            key = -ti.cast(i, ti.f32)
+        else:
+            key = self.screen[i][2]
+        return key
+
+    @ti.func
+    def _sort(self, bins: ti.template(), start, end):
+        """Shell sort of bins[start:end] by _order_key (Ciura's gaps): a tile holds a few hundred."""
+        for gap in ti.static([7983, 3548, 1577, 701, 301, 132, 57, 23, 10, 4, 1]):
+            for a in range(start + gap, end):
+                item = bins[a]
+                key = self._order_key(item)
+                b = a
+                # Taichi's `and` evaluates both sides: clamp, so no read ever leaves the segment
+                # (on a GPU another thread is sorting the next one).
+                while b >= start + gap and self._order_key(bins[ti.max(b - gap, start)]) > key:
+                    bins[b] = bins[b - gap]
+                    b -= gap
+                bins[b] = item
+
+    @ti.func
+    def _farthest(self, row0, row1, col0, col1):
+        """The largest depth in a tile (EMPTY while any pixel is uncovered)."""
+        d = 0
+        for row in range(row0, row1):
+            for col in range(col0, col1):
+                d = ti.max(d, self.depth[row, col])
+        return d
+
+    @ti.kernel
+    def _draw_tiles(self, bins: ti.template(), far: ti.f32):
+        # A tile's cost varies with its particles: hand them out one by one, not in even shares.
+        ti.loop_config(block_dim=1)
+        for t in range(self.tiles):
+            ty, tx = t // self.tiles_x, t % self.tiles_x
+            row0, col0 = ty * TILE, tx * TILE
+            row1, col1 = ti.min(row0 + TILE, self.height), ti.min(col0 + TILE, self.width)
+            start, end = self.tile_start[t], self.tile_start[t + 1]
+            for row in range(row0, row1):
+                for col in range(col0, col1):
+                    self.depth[row, col] = EMPTY
+                    self.owner[row, col] = -1
+            self._sort(bins, start, end)
+            farthest = EMPTY
+            for k in range(start, end):
+                i = bins[k]
+                s = self.screen[i]
+                # The particle's nearest depth: no pixel of it is nearer (2D: all are 0).
+                near = 0 if ti.static(self.dim == 2) else self._quantize(s[2] - self.view.radius, far)
+                # The tile is covered by nearer particles (2D: by higher slots) everywhere: skip it.
+                hidden = near > farthest
+                if ti.static(self.dim == 2):
+                    hidden = farthest == 0
+                if not hidden:
+                    c_lo, c_hi, r_lo, r_hi = self._footprint(i)
+                    for row in range(ti.max(r_lo, row0), ti.min(r_hi + 1, row1)):
+                        # Only the row's chord of the disc, widened by a pixel for rounding, is tested.
+                        dy = (row + 0.5 - s[1]) / s[3]
+                        half = s[3] * ti.sqrt(ti.max(1.0 - dy * dy, 0.0))
+                        first = ti.max(ti.cast(ti.floor(s[0] - half), ti.i32) - 1, ti.max(c_lo, col0))
+                        last = ti.min(ti.cast(ti.ceil(s[0] + half), ti.i32) + 1, ti.min(c_hi + 1, col1))
+                        for col in range(first, last if dy * dy <= 1.0 else first):
+                            best = self.depth[row, col]
+                            if near < best or (near == best and i > self.owner[row, col]):
+                                q = self._fragment(s, col, row, far)
+                                if q >= 0 and (q < best or (q == best and i > self.owner[row, col])):
+                                    self.depth[row, col] = q
+                                    self.owner[row, col] = i
+                if (k - start) % 16 == 15:
+                    farthest = self._farthest(row0, row1, col0, col1)
+            # Coloured while the tile's pixels are in cache; an empty tile is only background.
+            for row in range(row0, row1):
+                for col in range(col0, col1):
+                    self._compose_pixel(row, col)
+
+    @ti.kernel
+    def _compose(self):
+        for row, col in self.rgb:
+            self._compose_pixel(row, col)
+
+    @ti.func
+    def _compose_pixel(self, row, col):
+        if self.owner[row, col] >= 0:
+            self._put(row, col, self._shade(row, col))
+        else:
+            self.rgb[row, col] = BACKGROUND_PACKED
+
+    @ti.func
+    def _shade(self, row, col):
+        """The colour of the particle that owns a pixel, lit as a sphere in 3D."""
+        i = self.owner[row, col]
+        c = self.view.color[i]
+        if ti.static(self.dim == 3):
+            s = self.screen[i]
+            u, v = (col + 0.5 - s[0]) / s[3], (row + 0.5 - s[1]) / s[3]
+            n = ti.Vector([u, -v, ti.sqrt(ti.max(1.0 - u * u - v * v, 0.0))])
+            diffuse = ti.max(n.dot(ti.Vector(LIGHT)), 0.0)
+            spec = ti.max(n.dot(ti.Vector(HALFWAY)), 0.0) ** 32
+            c = c * (AMBIENT + DIFFUSE * diffuse) + SPECULAR * spec
+        return ti.min(c, 1.0)
 
     # --- 2D ------------------------------------------------------------------------------------
     @ti.kernel
-    def _splat_discs(self):
-        r2 = self.radius_px * self.radius_px
+    def _project_2d(self, radius_px: ti.f32):
         for i in range(self.particles.n[None]):
             centre = self.view.pos[i] * ti.Vector([self.width, self.height])
-            cx, cy = centre[0], self.height - centre[1]  # rows count down from the top
-            for dx, dy in ti.ndrange((-self.reach, self.reach + 1), (-self.reach, self.reach + 1)):
-                col, row = ti.cast(ti.floor(cx), ti.i32) + dx, ti.cast(ti.floor(cy), ti.i32) + dy
-                if 0 <= col < self.width and 0 <= row < self.height:
-                    ox, oy = col + 0.5 - cx, row + 0.5 - cy
-                    if ox * ox + oy * oy <= r2:
-                        self.depth[row, col] = 0
-                        ti.atomic_max(self.owner[row, col], i)
+            # Rows count down from the top; the depth is any positive number (nothing is behind the camera).
+            self.screen[i] = ti.Vector([centre[0], self.height - centre[1], 1.0, radius_px])
 
     @ti.kernel
     def _lines_2d(self):
@@ -128,7 +354,7 @@ class SoftwareRenderer:
                 col, row = ti.cast(ti.floor(p[0]), ti.i32), ti.cast(ti.floor(self.height - p[1]), ti.i32)
                 col, row = ti.min(ti.max(col, 0), self.width - 1), ti.min(ti.max(row, 0), self.height - 1)
                 if self.depth[row, col] == EMPTY:
-                    self.image[row, col] = ti.Vector(BOX_COLOR)
+                    self._put(row, col, ti.Vector(BOX_COLOR))
 
     # --- 3D ------------------------------------------------------------------------------------
     @ti.func
@@ -150,41 +376,15 @@ class SoftwareRenderer:
             self.screen[i] = ti.Vector([s[0], s[1], s[2], self.view.radius * focal / ti.max(s[2], 1e-6)])
 
     @ti.func
-    def _sphere_depth(self, i, col, row):
-        """The depth of particle i's sphere at pixel (col, row), or -1 where it does not cover it."""
-        s = self.screen[i]
+    def _sphere_depth(self, s, col, row):
+        """The depth at pixel (col, row) of the sphere whose screen entry is s, or -1 where it does not
+        cover the pixel."""
         u, v = (col + 0.5 - s[0]) / s[3], (row + 0.5 - s[1]) / s[3]
         q = u * u + v * v
         d = -1.0
         if q <= 1.0 and s[2] > 0:
             d = s[2] - self.view.radius * ti.sqrt(1.0 - q)
         return d
-
-    @ti.func
-    def _footprint(self, i):
-        s = self.screen[i]
-        reach = ti.cast(ti.ceil(s[3]), ti.i32) + 1
-        c0, r0 = ti.cast(ti.floor(s[0]), ti.i32), ti.cast(ti.floor(s[1]), ti.i32)
-        return ti.max(c0 - reach, 0), ti.min(c0 + reach, self.width - 1), \
-            ti.max(r0 - reach, 0), ti.min(r0 + reach, self.height - 1)
-
-    @ti.kernel
-    def _depth_pass(self, far: ti.f32):
-        for i in range(self.particles.n[None]):
-            c_lo, c_hi, r_lo, r_hi = self._footprint(i)
-            for col, row in ti.ndrange((c_lo, c_hi + 1), (r_lo, r_hi + 1)):
-                d = self._sphere_depth(i, col, row)
-                if d > 0:
-                    ti.atomic_min(self.depth[row, col], self._quantize(d, far))
-
-    @ti.kernel
-    def _owner_pass(self, far: ti.f32):
-        for i in range(self.particles.n[None]):
-            c_lo, c_hi, r_lo, r_hi = self._footprint(i)
-            for col, row in ti.ndrange((c_lo, c_hi + 1), (r_lo, r_hi + 1)):
-                d = self._sphere_depth(i, col, row)
-                if d > 0 and self._quantize(d, far) == self.depth[row, col]:
-                    ti.atomic_max(self.owner[row, col], i)
 
     @ti.kernel
     def _lines_3d(self, mvp: ti.types.matrix(4, 4, ti.f32), far: ti.f32):
@@ -198,7 +398,142 @@ class SoftwareRenderer:
                     col, row = ti.cast(ti.floor(p[0]), ti.i32), ti.cast(ti.floor(p[1]), ti.i32)
                     if 0 <= col < self.width and 0 <= row < self.height:
                         if self._quantize(p[2], far) < self.depth[row, col]:
-                            self.image[row, col] = ti.Vector(BOX_COLOR)
+                            self._put(row, col, ti.Vector(BOX_COLOR))
+
+    # --- 3D: the water's surface (render.style = "surface") --------------------------------------
+    # Screen-space fluid rendering (after van der Laan, Green and Sainz 2009): the spheres' nearest
+    # depth (the tiles' depth buffer) is smoothed by a separable bilateral filter, so the spheres melt
+    # into one surface without blurring across its silhouettes; normals come from the smoothed depth;
+    # the thickness of water along each ray, splatted at quarter resolution, sets how much of the
+    # background shows through (Beer-Lambert, red absorbed first). Shading: Fresnel reflection of a
+    # simple sky, the refracted colour, a specular highlight, and white foam on particles that are
+    # isolated (under-dense) or fast.
+    def _draw_surface(self, far: float, focal: float):
+        if self.surface is None:
+            h, w = self.height, self.width
+            cells = (-(-h // THICK_CELL), -(-w // THICK_CELL))
+            self.surface = {"z": ti.field(ti.f32, (h, w)), "z2": ti.field(ti.f32, (h, w)),
+                            "splat": ti.field(ti.f32, cells), "thick": ti.field(ti.f32, cells)}
+        f = self.surface
+        eye = np.array(self.view.camera.curr_position.to_numpy(), float)
+        centre = 0.5 * (np.array(self.view.lower) + np.array(self.view.upper))
+        radius_px = self.view.radius * focal / max(float(np.linalg.norm(eye - centre)), 1e-9)
+        reach = max(2, int(round(SMOOTHING * radius_px)))  # a sphere's radius on screen, mid-container
+        self._linear_depth(f["z"], far)
+        self._thickness(f["splat"])
+        self._blur_cells(f["splat"], f["thick"])
+        self._bilateral(f["z"], f["z2"], 1, 0, reach)
+        self._bilateral(f["z2"], f["z"], 0, 1, reach)
+        v_ref = defaults.reference_speed(self.view.sim.config)
+        self._shade_surface(f["z"], f["thick"], focal, v_ref)
+
+    @ti.kernel
+    def _linear_depth(self, z: ti.template(), far: ti.f32):
+        for row, col in z:
+            q = self.depth[row, col]
+            z[row, col] = 0.0 if q == EMPTY else q / (DEPTH_LEVELS - 1) * far
+
+    @ti.kernel
+    def _thickness(self, thick: ti.template()):
+        for r, c in thick:
+            thick[r, c] = 0.0
+        cell = THICK_CELL * THICK_CELL
+        for i in range(self.particles.n[None]):
+            s = self.screen[i]
+            if s[2] > 0 and 0 <= s[0] < self.width and 0 <= s[1] < self.height:
+                # A sphere's volume spread over the pixels it covers: its mean chord, 4R/3, on each.
+                share = (4.0 / 3.0) * self.view.radius * math.pi * s[3] * s[3] / cell
+                ti.atomic_add(thick[ti.cast(s[1], ti.i32) // THICK_CELL, ti.cast(s[0], ti.i32) // THICK_CELL], share)
+
+    @ti.kernel
+    def _blur_cells(self, src: ti.template(), dst: ti.template()):
+        """The thickness splat (one cell per sphere) spread over each cell's 3 × 3 neighbourhood."""
+        for r, c in src:
+            t, cells = 0.0, 0.0
+            for a, b in ti.ndrange((-1, 2), (-1, 2)):
+                if 0 <= r + a < src.shape[0] and 0 <= c + b < src.shape[1]:
+                    t += src[r + a, c + b]
+                    cells += 1.0
+            dst[r, c] = t / cells
+
+    @ti.kernel
+    def _bilateral(self, src: ti.template(), dst: ti.template(), dr: ti.i32, dc: ti.i32, reach: ti.i32):
+        for row, col in src:
+            z0 = src[row, col]
+            out = z0
+            if z0 > 0:
+                sigma_z = 3.0 * self.view.radius  # depth steps larger than a few particles: an edge, kept
+                total, weight = 0.0, 0.0
+                for k in range(-reach, reach + 1):
+                    r, c = row + k * dr, col + k * dc
+                    if 0 <= r < self.height and 0 <= c < self.width:
+                        z = src[r, c]
+                        if z > 0:
+                            # Smooth bumps instead of Gaussians: no exp() in the innermost loop.
+                            x, y = k / (reach + 1.0), (z - z0) / sigma_z
+                            wk = (1.0 - x * x) * ti.max(1.0 - y * y, 0.0)
+                            total += wk * z
+                            weight += wk
+                out = total / weight
+            dst[row, col] = out
+
+    @ti.func
+    def _view_point(self, z: ti.template(), row, col, focal):
+        """The view-space point at a pixel of the smoothed depth (camera looking down −z)."""
+        d = z[row, col]
+        return ti.Vector([(col + 0.5 - 0.5 * self.width) / focal * d,
+                          -(row + 0.5 - 0.5 * self.height) / focal * d, -d])
+
+    @ti.func
+    def _side(self, z: ti.template(), row, col, dr, dc, focal):
+        """The smaller of the forward and backward differences of the surface along one axis."""
+        p = self._view_point(z, row, col, focal)
+        ahead = ti.Vector([0.0, 0.0, 0.0])
+        behind = ti.Vector([0.0, 0.0, 0.0])
+        r1, c1 = ti.min(row + dr, self.height - 1), ti.min(col + dc, self.width - 1)
+        r0, c0 = ti.max(row - dr, 0), ti.max(col - dc, 0)
+        has_ahead, has_behind = z[r1, c1] > 0, z[r0, c0] > 0
+        if has_ahead:
+            ahead = self._view_point(z, r1, c1, focal) - p
+        if has_behind:
+            behind = p - self._view_point(z, r0, c0, focal)
+        d = ahead
+        if not has_ahead or (has_behind and ti.abs(behind[2]) < ti.abs(ahead[2])):
+            d = behind
+        return d
+
+    @ti.kernel
+    def _shade_surface(self, z: ti.template(), thick: ti.template(), focal: ti.f32, v_ref: ti.f32):
+        light, half = ti.Vector(LIGHT), ti.Vector(HALFWAY)
+        for row, col in z:
+            if z[row, col] > 0:
+                dx = self._side(z, row, col, 0, 1, focal)
+                dy = self._side(z, row, col, -1, 0, focal)  # rows count down, y up
+                n = dx.cross(dy)
+                if n.norm() < 1e-12:
+                    n = ti.Vector([0.0, 0.0, 1.0])
+                n = n.normalized()
+                if n[2] < 0:
+                    n = -n
+                eye = -self._view_point(z, row, col, focal).normalized()
+                cos = ti.max(n.dot(eye), 0.0)
+                fresnel = 0.02 + 0.98 * (1.0 - cos) ** 5
+                reflected = 2.0 * n.dot(eye) * n - eye
+                sky = ti.Vector(HORIZON) + (ti.Vector(ZENITH) - ti.Vector(HORIZON)) * ti.max(reflected[1], 0.0)
+                # At most CLEAR of the background shows through: a thin sheet still reads as water.
+                through = CLEAR * ti.exp(-ti.Vector(ABSORPTION) * thick[row // THICK_CELL, col // THICK_CELL])
+                i = self.owner[row, col]
+                tint = ti.Vector(WATER_DEEP) * (0.6 + 0.4 * self.view.color[i])  # keeps color_by visible
+                water = tint * (1.0 - through) + ti.Vector(BACKGROUND) * through
+                c = water * (1.0 - fresnel) + sky * fresnel
+                c += SURFACE_SPECULAR * ti.max(n.dot(half), 0.0) ** 64 + 0.15 * ti.max(n.dot(light), 0.0) * tint
+                # Foam: spray (under-dense, alone) and fast water.
+                rho0 = self.view.rest_density
+                alone = ti.min(ti.max((0.6 * rho0 - self.particles.density[i]) / (0.3 * rho0), 0.0), 1.0)
+                fast = ti.min(ti.max((self.particles.v[i].norm() - v_ref) / v_ref, 0.0), 1.0)
+                foam = 0.7 * ti.max(alone, fast)
+                c = c * (1.0 - foam) + foam * ti.Vector(FOAM)
+                self._put(row, col, ti.min(c, 1.0))
 
     # --- obstacles -----------------------------------------------------------------------------
     @ti.func
@@ -229,7 +564,7 @@ class SoftwareRenderer:
             c_lo, c_hi, r_lo, r_hi = self._bounds(a, b, c)
             for col, row in ti.ndrange((c_lo, c_hi + 1), (r_lo, r_hi + 1)):
                 if self._covers(a, b, c, col, row).min() >= 0.0:
-                    self.image[row, col] = ti.Vector(SOLID_COLOR)
+                    self._put(row, col, ti.Vector(SOLID_COLOR))
 
     @ti.func
     def _screen_triangle(self, mvp, t):
@@ -279,7 +614,7 @@ class SoftwareRenderer:
 
     @ti.kernel
     def _solid_compose(self, eye: ti.types.vector(3, ti.f32)):
-        for row, col in self.image:
+        for row, col in self.rgb:
             t = self.solid_owner[row, col]
             if t >= 0 and self.solid_depth[row, col] < self.depth[row, col]:
                 v = [self.solids.vertices[3 * t + k] for k in ti.static(range(3))]
@@ -287,24 +622,27 @@ class SoftwareRenderer:
                      + self.solids.normals[3 * t + 2]).normalized()
                 towards_eye = (eye - (v[0] + v[1] + v[2]) / 3.0).normalized()
                 light = AMBIENT + DIFFUSE * ti.abs(n.dot(towards_eye))  # two-sided, as GGUI's mesh
-                self.image[row, col] = ti.min(ti.Vector(SOLID_COLOR) * light, 1.0)
+                self._put(row, col, ti.min(ti.Vector(SOLID_COLOR) * light, 1.0))
 
-    # --- both ----------------------------------------------------------------------------------
-    @ti.kernel
-    def _compose(self, shaded: ti.f32):
-        light, half = ti.Vector(LIGHT), ti.Vector(HALFWAY)
-        for row, col in self.image:
-            i = self.owner[row, col]
-            if i >= 0:
-                c = self.view.color[i]
-                if shaded > 0:
-                    s = self.screen[i]
-                    u, v = (col + 0.5 - s[0]) / s[3], (row + 0.5 - s[1]) / s[3]
-                    n = ti.Vector([u, -v, ti.sqrt(ti.max(1.0 - u * u - v * v, 0.0))])
-                    diffuse = ti.max(n.dot(light), 0.0)
-                    spec = ti.max(n.dot(half), 0.0) ** 32
-                    c = c * (AMBIENT + DIFFUSE * diffuse) + SPECULAR * spec
-                self.image[row, col] = ti.min(c, 1.0)
+
+# The surface style's look, in linear RGB.
+THICK_CELL = 4  # pixels per side of a cell of the thickness buffer
+SMOOTHING = 2.0  # the bilateral filter's reach, in sphere radii on screen
+ABSORPTION = (6.0, 2.0, 0.9)  # per metre of water: red goes first
+WATER_DEEP = (0.08, 0.38, 0.62)  # the colour light scattered back by deep water takes
+HORIZON, ZENITH = (0.62, 0.70, 0.78), (0.20, 0.36, 0.62)
+FOAM = (0.92, 0.95, 0.97)
+CLEAR = 0.6
+SURFACE_SPECULAR = 0.9
+
+
+def _packed(color) -> int:
+    """A colour as `rgb` stores it (SoftwareRenderer._put, computed once on the host)."""
+    b = np.clip(np.float32(color) * np.float32(255.0) + np.float32(0.5), 0, 255).astype(np.uint32)
+    return int(b[0] | b[1] << 8 | b[2] << 16)
+
+
+BACKGROUND_PACKED = _packed(BACKGROUND)
 
 
 def _box_corners(lower, upper) -> np.ndarray:
