@@ -193,9 +193,10 @@ PARAMS: list[Param] = [
     P("flip.pressure_iterations", "int", 48,
       "red-black Gauss–Seidel sweeps of the pressure solve per step (warm-started from the last step)",
       lo=1, hi=10000, live=True, slider=(8, 200)),
-    P("flip.drift", "float", 0.5,
-      "drift compensation: the fraction of a cell's compression (particles beyond the rest count) the "
-      "pressure solve pushes back per step", lo=0.0, hi=2.0, live=True, slider=(0.0, 1.0)),
+    P("flip.drift", "float", 0.3,
+      "drift compensation: the fraction of a cell's compression (its particles' mean SPH compression) "
+      "moved apart per step, by a displacement that is not kept as velocity (over 0.5 it overshoots)",
+      lo=0.0, hi=1.0, live=True, slider=(0.0, 0.6)),
     P("flip.separation", "float", 1.0,
       "strength of the particle separation (a compression-only PBF correction) each step: it keeps "
       "particles evenly spread within cells", lo=0.0, hi=1.0, live=True, slider=(0.0, 1.0)),

@@ -25,12 +25,21 @@ def steps_per_free_fall(cfg) -> float:
     return 1.0 / (cfg["simulation"]["dt"] * math.sqrt(g / cfg["fluid"]["spacing"]))
 
 
+def energy(sim) -> float:
+    """Kinetic plus potential energy (above y = 0) of the fluid."""
+    state, g = sim.state(), -sim.config["simulation"]["gravity"][1]
+    return sim.solver.mass * float(0.5 * (state["v"] ** 2).sum() + g * state["x"][:, 1].sum())
+
+
 def run_frames(sim, seconds: float, fps: float = 10.0) -> list[dict]:
-    """Stats every 1/fps s; check() raises if a particle is lost, outside the box or not finite."""
-    frames = []
+    """Stats every 1/fps s; check() raises if a particle is lost, outside the box or not finite.
+    No frame may hold more energy than the start: a solver that adds energy is blowing up (the
+    drift compensation as a velocity did: +6% at the demo's impact)."""
+    frames, start = [], energy(sim)
     for k in range(1, round(seconds * fps) + 1):
         sim.advance_to(k / fps)
         frames.append(sim.check())
+        assert energy(sim) <= start * 1.001, (sim.time, energy(sim), start)
     return frames
 
 
@@ -60,7 +69,6 @@ def test_the_demo_dam_break_stays_incompressible(walls):
     mean = [f["mean_density_error"] for f in frames]
     assert np.mean(mean) <= 0.01, mean
     assert max(mean) <= 0.05, mean
-    assert max(f["max_speed"] for f in frames) < 3 * defaults.reference_speed(sim.config.values)
 
 
 def small_3d_dam_break(walls: str) -> dict:

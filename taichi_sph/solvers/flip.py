@@ -16,7 +16,7 @@ Per step (one code path for 2D and 3D):
 2. Particle to grid: v += Δt (g + mouse); velocities to the faces (trilinear weights), particle
    counts to the cells; a cell is solid (outside the container, or its centre in an obstacle),
    fluid (holds a particle), or air.
-3. Projection: solve Σ_n (p_i − p_n)/Δ² = target_i − ∇·u* over the fluid cells (p = 0 in air, no
+3. Projection: solve Σ_n (p_i − p_n)/Δ² = −∇·u* over the fluid cells (p = 0 in air, no
    flux through solid faces) by red-black Gauss–Seidel with over-relaxation, warm-started from the
    last step's pressure; then u = u* − ∇p. Here p stands for Δt p_phys / ρ0.
 4. Grid to particles: v = flip·(v + u − u*) + (1 − flip)·u at the particle (FLIP's update blended
@@ -27,12 +27,15 @@ Per step (one code path for 2D and 3D):
 Choices where the papers are silent (or differ):
 - Cells are h wide (h = 2Δx: 2^dim particles per cell at rest), stretched per axis so that a whole
   number of cells spans the container and its walls lie on cell faces.
-- Drift compensation (after Ten Minute Physics' FLIP): a compressed cell gets the target divergence
-  `drift` × compression / Δt, so that the grid pushes back the compression that the solve's residual
-  and the particle advection leave behind. Its compression is its particles' mean SPH compression
-  max(ρ_i/ρ0 − 1, 0), not a particle count against a rest count: a count depends on how the lattice
-  falls on the cells (a 3D tank's cells held 1.7 to 2.3 layers), the SPH density does not, and it is
-  what the statistics measure (the dam break's mean compression 0.6% → 0.35%).
+- Drift compensation (after Ten Minute Physics' FLIP): the grid pushes back the compression that the
+  solve's residual and the particle advection leave behind. A compressed cell is a source
+  `drift` × compression / Δt of a second potential q (Σ_n (q_i − q_n)/Δ² = source, a few sweeps, not
+  warm-started), and particles move by Δt (−∇q) on top of their velocity. As a target divergence of
+  the pressure solve itself (Ten Minute Physics' way) the push became velocity and stayed: the dam
+  break gained 6–9% energy at the impact; as a displacement its energy only falls. A cell's
+  compression is its particles' mean SPH compression max(ρ_i/ρ0 − 1, 0), not a particle count
+  against a rest count, which depends on how the lattice falls on the cells (a 3D tank's cells held
+  1.7 to 2.3 layers); the SPH density does not, and it is what the statistics measure.
 - The separation only pushes (compressed particles apart): a one-sided constraint, the pbf
   `cohesion = 0` case; the grid keeps the fluid together.
 - Walls: free slip. A face between a fluid and a solid cell has zero velocity; faces inside solids do
@@ -97,10 +100,12 @@ class FLIP(Solver):
         self.cell_type = ti.field(ti.i32, **padded)
         self.solid = ti.field(ti.i32, **padded)  # static: the border and the obstacles
         self.pressure = ti.field(ti.f32, **padded)  # 0 wherever not fluid
+        self.spread = ti.field(ti.f32, **padded)  # q: the drift compensation's potential, likewise
         self.count = ti.field(ti.f32, res)  # particles per cell (trilinear)
         self.compression = ti.field(ti.f32, res)  # Σ max(ρ_i/ρ0 − 1, 0) over the cell's particles
         self.members = ti.field(ti.i32, res)  # particles in the cell
         self.rhs = ti.field(ti.f32, res)
+        self.rhs_spread = ti.field(ti.f32, res)
         self.diag = ti.field(ti.f32, res)  # Σ 1/Δ_a² over the cell's neighbours that are not solid
         faces = [tuple(n + (a == b) for b, n in enumerate(self.res)) for a in range(dim)]
         self.u = [ti.field(ti.f32, f) for f in faces]  # u[a]: velocity component a on the a-faces
@@ -115,6 +120,7 @@ class FLIP(Solver):
         self.lam = ti.field(ti.f32, cap)
         self.dp = ti.Vector.field(dim, ti.f32, cap)
         self.grad_b = ti.Vector.field(dim, ti.f32, cap)
+        self.drift_v = ti.Vector.field(dim, ti.f32, cap)  # −∇q at the particle: moves it, is not kept
         # APIC: each particle's velocity gradient, one row c[a] = ∇u_a per component; it moves with
         # the particle through the grid's reorder.
         self.c = [ti.Vector.field(dim, ti.f32, cap) for _ in range(dim)] if self.apic else []
@@ -183,7 +189,8 @@ class FLIP(Solver):
     def advect(self):
         for i in range(self.particles.n[None]):
             x, v = self.particles.x[i], self.particles.v[i]
-            self.particles.x[i], self.particles.v[i] = self.walls.apply(self._keep_off(x + self.dt[None] * v), v)
+            x += self.dt[None] * (v + self.drift_v[i])
+            self.particles.x[i], self.particles.v[i] = self.walls.apply(self._keep_off(x), v)
 
     # --- 1. separation --------------------------------------------------------------------------
     @ti.func
@@ -307,7 +314,11 @@ class FLIP(Solver):
                 for a in ti.static(range(self.dim)):
                     div += (self.u[a][I + ti.Vector(self.unit[a])] - self.u[a][I]) / self.dx[a]
                 compression = self.compression[I] / ti.max(self.members[I], 1)
-                self.rhs[I] = self.drift[None] * compression / self.dt[None] - div
+                self.rhs[I] = -div
+                self.rhs_spread[I] = self.drift[None] * compression / self.dt[None]
+                # Not warm-started: q answers this step's compression only (a source's potential
+                # reaches the whole fluid, and carried over it piles up: 10x in 0.3 s).
+                self.spread[I] = 0.0
                 diag = 0.0
                 for a in ti.static(range(self.dim)):
                     for s in ti.static((-1, 1)):
@@ -325,6 +336,7 @@ class FLIP(Solver):
                 self.fluid_cells[colour % 2, k] = I
             else:
                 self.pressure[I] = 0.0  # air, and warm starts of cells that emptied
+                self.spread[I] = 0.0
 
     @ti.func
     def surface_fraction(self, fluid, air):
@@ -339,7 +351,7 @@ class FLIP(Solver):
         return ti.min(ti.max(theta, THETA_MIN), 1.0)
 
     @ti.func
-    def sweep(self, colour: ti.template()):
+    def sweep(self, colour: ti.template(), p: ti.template(), rhs: ti.template()):
         # On a CPU one sweep over a few thousand cells costs less than waking the thread pool (4x
         # faster serial, measured on 2 cores); a GPU runs it in parallel.
         ti.loop_config(serialize=self.serial_sweeps)
@@ -348,30 +360,37 @@ class FLIP(Solver):
             off = 0.0  # air and solid cells hold p = 0
             for a in ti.static(range(self.dim)):
                 e = ti.Vector(self.unit[a])
-                off += (self.pressure[I - e] + self.pressure[I + e]) / (self.dx[a] * self.dx[a])
+                off += (p[I - e] + p[I + e]) / (self.dx[a] * self.dx[a])
             diag = self.diag[I]
             if diag > 0:
-                p = self.pressure[I]
-                self.pressure[I] = p + SOR * ((self.rhs[I] + off) / diag - p)
+                p[I] += SOR * ((rhs[I] + off) / diag - p[I])
 
     @ti.kernel
-    def _sweeps(self):
+    def _sweeps(self, p: ti.template(), rhs: ti.template()):
         for _ in ti.static(range(SWEEPS_PER_LAUNCH)):
-            self.sweep(0)
-            self.sweep(1)
+            self.sweep(0, p, rhs)
+            self.sweep(1, p, rhs)
+
+    @ti.func
+    def face_gradient(self, p: ti.template(), I, a: ti.template()):
+        """∂p/∂x_a on the a-face I, with p = 0 on the surface (θΔ from the fluid cell's centre) and no
+        gradient through a solid face or between two air cells."""
+        lo = I - ti.Vector(self.unit[a])
+        tl, th = self.cell_type[lo], self.cell_type[I]
+        grad = 0.0
+        if tl == FLUID and th == FLUID:
+            grad = (p[I] - p[lo]) / self.dx[a]
+        elif tl == FLUID and th == AIR:
+            grad = -p[lo] / (self.surface_fraction(lo, I) * self.dx[a])
+        elif tl == AIR and th == FLUID:
+            grad = p[I] / (self.surface_fraction(I, lo) * self.dx[a])
+        return grad
 
     @ti.func
     def project(self):
         for a in ti.static(range(self.dim)):
             for I in ti.grouped(self.u[a]):
-                lo = I - ti.Vector(self.unit[a])
-                tl, th = self.cell_type[lo], self.cell_type[I]
-                if tl == FLUID and th == FLUID:
-                    self.u[a][I] -= (self.pressure[I] - self.pressure[lo]) / self.dx[a]
-                elif tl == FLUID and th == AIR:  # p = 0 at the surface, θΔ from the fluid cell
-                    self.u[a][I] += self.pressure[lo] / (self.surface_fraction(lo, I) * self.dx[a])
-                elif tl == AIR and th == FLUID:
-                    self.u[a][I] -= self.pressure[I] / (self.surface_fraction(I, lo) * self.dx[a])
+                self.u[a][I] -= self.face_gradient(self.pressure, I, a)
 
     # --- 4. grid to particles -------------------------------------------------------------------
     @ti.func
@@ -386,7 +405,7 @@ class FLIP(Solver):
             x, v = self.particles.x[i], self.particles.v[i]
             for a in ti.static(range(self.dim)):
                 base, frac = self._face_stencil(x, a)
-                wsum, pic, delta = 0.0, 0.0, 0.0
+                wsum, pic, delta, spread = 0.0, 0.0, 0.0, 0.0
                 for off in ti.static(ti.grouped(ti.ndrange(*([2] * self.dim)))):
                     I = base + off
                     if self._valid(I, a):
@@ -394,9 +413,12 @@ class FLIP(Solver):
                         wsum += w
                         pic += w * self.u[a][I]
                         delta += w * (self.u[a][I] - self.u_old[a][I])
+                        spread -= w * self.face_gradient(self.spread, I, a)
+                self.drift_v[i][a] = 0.0
                 if wsum > 0:
                     pic /= wsum
                     delta /= wsum
+                    self.drift_v[i][a] = spread / wsum
                     if ti.static(self.apic):
                         v[a] = pic
                     else:
@@ -437,7 +459,8 @@ class FLIP(Solver):
             self._init_solid()
         self._to_grid()
         for _ in range(max(1, math.ceil(int(self.iterations[None]) / SWEEPS_PER_LAUNCH))):
-            self._sweeps()
+            self._sweeps(self.pressure, self.rhs)
+        self._sweeps(self.spread, self.rhs_spread)  # a local source: one launch's sweeps resolve it
         self._to_particles()
 
     @ti.kernel
