@@ -539,6 +539,7 @@ def test_the_window_loop_stops_on_a_signal_and_signals_in_its_shutdown_change_no
     app.max_frames, app.diverged, app.input_log = None, False, None
     app.values = {"simulation.dt": 1e-3}
     app.timing = SimpleNamespace(frame=lambda *a: None, summary=lambda n: "timing")
+    app.chooser = SimpleNamespace(status=lambda: "renderer")
     app.sim = SimpleNamespace(n=1, state=lambda: {"x": np.zeros((1, 2))})
     app.save_state = str(tmp_path / "state.npz")
 
