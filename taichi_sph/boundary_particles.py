@@ -14,7 +14,8 @@ fixed on its lattice: Ψ_b = m Σ_flat / Σ_k W_bk, where Σ_flat is that sum in
 flat wall weighs exactly the missing layer of fluid. (Akinci's ρ0/Σ_k W_bk overweights a single layer
 by 1.7× in 2D at h = 2Δx: fluid would rest a particle further from the wall than it started.)
 
-The set is static: its own grid is built once; solvers query it next to the fluid grid.
+The set is static: its own grid is built once, and the fluid grid's `for_all_neighbors` sums over it
+(its `wall` terms) beside the fluid.
 """
 import numpy as np
 import taichi as ti
@@ -65,15 +66,18 @@ class BoundaryParticles:
         self._volumes(mass * flat)
 
     @ti.func
-    def _sum_task(self, b, k, rbk, r2, acc: ti.template()):
-        acc += self._w(r2)
+    def _volume_pair(self, b, k, rbk, r2, s: ti.template()):
+        s.w += self._w(r2)
+
+    @ti.func
+    def _volume_done(self, b, s):
+        self.psi[b] = s.w
 
     @ti.kernel
     def _volumes(self, scale: ti.f32):
+        self.grid.for_all_neighbors(self._volume_pair, None, ti.types.struct(w=ti.f32), self._volume_done)
         for b in range(self.count):
-            s = 0.0
-            self.grid.for_each_neighbor(b, self.x[b], self._sum_task, s)
-            self.psi[b] = scale / s
+            self.psi[b] = scale / self.psi[b]
 
     @ti.func
     def for_each_neighbor(self, i, xi, task: ti.template(), acc: ti.template()):
@@ -81,12 +85,6 @@ class BoundaryParticles:
         self.grid.for_each_neighbor(i, xi, task, acc)
 
     @ti.func
-    def _density_task(self, i, b, rib, r2, acc: ti.template()):
-        acc += self.psi[b] * self._w(r2)
-
-    @ti.func
-    def density(self, i, xi):
-        """Σ_b Ψ_b W(x_i − x_b): the boundary's share of a fluid particle's density."""
-        rho = 0.0
-        self.grid.for_each_neighbor(i, xi, self._density_task, rho)
-        return rho
+    def density_term(self, i, b, rib, r2, s: ti.template()):
+        """A density sum's wall term (Grid.for_all_neighbors): s.wall += Ψ_b W(x_i − x_b)."""
+        s.wall += self.psi[b] * self._w(r2)

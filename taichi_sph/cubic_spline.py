@@ -48,18 +48,15 @@ class CubicSpline:
     @ti.func
     def W(self, r2):
         q = ti.sqrt(r2) / self.h
-        w = 2.0 * ti.max(1.0 - q, 0.0) ** 3
-        if q <= 0.5:
-            w = 6.0 * (q * q * q - q * q) + 1.0
+        # ti.select, not `if`: branch-free, so that lanes of Grid.for_all_neighbors run as SIMD
+        w = ti.select(q <= 0.5, 6.0 * (q * q * q - q * q) + 1.0, 2.0 * ti.max(1.0 - q, 0.0) ** 3)
         return self.sigma * w
 
     @ti.func
     def grad(self, rij, r):
         """∇_i W(x_i − x_j) for rij = x_i − x_j, r = |rij|; zero at r = 0 and r ≥ h."""
         q = r / self.h
-        dw = -6.0 * ti.max(1.0 - q, 0.0) ** 2
-        if q <= 0.5:
-            dw = 6.0 * (3.0 * q * q - 2.0 * q)
+        dw = ti.select(q <= 0.5, 6.0 * (3.0 * q * q - 2.0 * q), -6.0 * ti.max(1.0 - q, 0.0) ** 2)
         return (self.sigma / self.h * dw / ti.max(r, 1e-12 * self.h)) * rij
 
     def host_w(self, r):

@@ -7,6 +7,32 @@ sorted arrays: a neighbour query reads 3^(dim-1) contiguous slot ranges, not 3^d
 A rebuild is: count particles per cell with atomics, an exclusive prefix sum (scan.py), a scatter,
 a per-cell sort that makes the order deterministic, then a gather that reorders the particle fields so
 that neighbours sit close in memory. There is no cap on particles per cell or neighbours per particle.
+
+Every solver sums over neighbours one way, `for_all_neighbors(pair, wall, Sum, done)`: a pass names
+what it sums as a struct, adds each neighbour's share in `pair` (and each boundary particle's in
+`wall`, or None), and uses the sums in `done`. For example a particle-separation pass (one PBF
+iteration: the density, then the position correction), in a solver's kernel:
+
+    Sum = ti.types.struct(fluid=ti.f32, wall=ti.f32, grad=ti.types.vector(dim, ti.f32))
+
+    @ti.func
+    def _pair(self, i, j, rij, r2, s: ti.template()):
+        self.density_pair(i, j, rij, r2, s)            # s.fluid += W(r²) (solvers/base.py)
+        s.grad += self.kernels.spiky_grad(rij, ti.sqrt(r2))
+
+    @ti.func
+    def _done(self, i, s):
+        self.lam[i] = ...self.density(s)...              # ρ_i = m s.fluid + s.wall
+
+    @ti.kernel
+    def separate(self):
+        self.grid.build()
+        self.grid.for_all_neighbors(self._pair, self.walls.density_wall, Sum, self._done)
+        self.grid.for_all_neighbors(self._shift_pair, None, ShiftSum, self._shift_done)
+
+Passes follow one another inside a kernel (each is a parallel loop); a pass must not write what its
+own `pair` reads. `for_each_neighbor(i, xi, task, acc)` is the plain query around any point (tests and
+probes use it).
 """
 import math
 
@@ -33,8 +59,11 @@ class Grid:
         self.rank = ti.field(ti.i32, cap)  # arrival order of each slot in its cell
         self.src = ti.field(ti.i32, cap)  # sorted slot -> slot it came from
         self.scan = PrefixSum(self.num_cells)
-        # SIMD width of lane_sums: about one cell's worth of particles at h = 2Δx (4 in 2D, 8 in 3D).
+        # SIMD width of for_all_neighbors: about one cell's worth of particles at h = 2Δx (4 in 2D, 8 in 3D).
         self.lanes = 4 if dim == 2 else 8
+        # The boundary particles' grid (boundary_particles.py), whose particles for_all_neighbors
+        # passes to `wall`; None without them. Its cells must be this grid's size.
+        self.boundary = None
         # The fields that carry state from step to step, each with a buffer for the reorder; solvers
         # may add their own.
         self.carried = []
@@ -153,47 +182,60 @@ class Grid:
         return c
 
     @ti.func
-    def lane_dist2(self, X, xj):
-        """|X[k] − x_j|² for every lane k."""
-        r2 = ti.Vector.zero(ti.f32, self.lanes)
-        for a in ti.static(range(self.dim)):
-            for k in ti.static(range(self.lanes)):
-                d = X[k, a] - xj[a]
-                r2[k] += d * d
-        return r2
+    def for_all_neighbors(self, pair: ti.template(), wall: ti.template(), Sum: ti.template(),
+                          done: ti.template()):
+        """For every live slot i: s = Sum() (all zero); pair(i, j, x_i − x_j, r², s) over the slots j
+        of the 3^dim cells around i; wall(i, b, x_i − x_b, r², s) over the boundary particles b near
+        i (when `boundary` is set and wall is not None); then done(i, s).
 
-    @ti.func
-    def lane_sums(self, pair: ti.template(), out: ti.template()):
-        """out[i] = Σ_j pair(X, x_j)[k] over all slots j (any distance: pair must vanish beyond h),
-        for the particles i of each cell taken LANES at a time.
-
-        The particles of one cell share their candidate neighbours, so each candidate x_j is loaded
-        once and compared against LANES particles at a time: the arithmetic runs across lanes and the
-        compiler turns it into SIMD. X is a LANES × dim matrix of positions (unused lanes repeat the
-        last particle and are not written). Call at the top level of a kernel, after `build`.
+        Candidates are not tested against h: each pair and wall term must vanish for r² ≥ h² (the
+        kernels do; a count uses ti.select(r2 < h2, 1, 0)). The particles of one cell share their
+        candidates, so each x_j is loaded once for LANES particles and the same arithmetic runs
+        across the lanes, which the compiler turns into SIMD. Call at the top level of a kernel,
+        after `build`; parameters read inside pair, wall and done are read inside the parallel loop
+        (read outside it, Taichi re-loads them per neighbour from global temporaries, 2x slower).
         """
         x = ti.static(self.particles.x)
         lanes = ti.static(self.lanes)
         for cell in range(self.num_cells):
             lo, hi = self.cell_start[cell], self.cell_start[cell + 1]
-            if lo < hi:
-                c = self.cell_of_index(cell)
-                base = lo
-                while base < hi:
-                    X = ti.Matrix.zero(ti.f32, lanes, self.dim)
-                    for k in ti.static(range(lanes)):
-                        p = x[ti.min(base + k, hi - 1)]
-                        for a in ti.static(range(self.dim)):
-                            X[k, a] = p[a]
-                    acc = ti.Vector.zero(ti.f32, lanes)
-                    for off in ti.static(self.row_offsets):
-                        start, end = self.row_range(c, off)
-                        for j in range(start, end):
-                            acc += pair(X, x[j])
-                    for k in ti.static(range(lanes)):
-                        if base + k < hi:
-                            out[base + k] = acc[k]
-                    base += lanes
+            c = self.cell_of_index(cell)
+            base = lo
+            while base < hi:
+                # Unused lanes repeat the cell's last particle and are not written.
+                idx = [ti.min(base + k, hi - 1) for k in ti.static(range(lanes))]
+                X = [x[idx[k]] for k in ti.static(range(lanes))]
+                sums = [Sum() for _ in ti.static(range(lanes))]
+                self._lane_rows(c, idx, X, pair, sums)
+                if ti.static(self._sums_walls(wall)):
+                    # Both grids have cells of size h: the boundary cells around this cell's centre
+                    # hold every boundary particle within h of its particles.
+                    centre = ti.Vector(self.lower) + (c + 0.5) * self.cell_size
+                    self.boundary._lane_rows(self.boundary.cell_coord(centre), idx, X, wall, sums)
+                for k in ti.static(range(lanes)):
+                    if base + k < hi:
+                        done(idx[k], sums[k])
+                base += lanes
+
+    def _sums_walls(self, wall) -> bool:
+        return wall is not None and self.boundary is not None
+
+    @ti.func
+    def _lane_rows(self, c, idx: ti.template(), X: ti.template(), task: ti.template(), sums: ti.template()):
+        """task(idx[k], j, X[k] − x_j, r², sums[k]) for every lane k and every slot j around cell c."""
+        for off in ti.static(self.row_offsets):
+            start, end = self.row_range(c, off)
+            for j in range(start, end):
+                xj = self.particles.x[j]
+                rij = [X[k] - xj for k in ti.static(range(self.lanes))]
+                r2 = [rij[k].dot(rij[k]) for k in ti.static(range(self.lanes))]
+                near = r2[0]
+                for k in ti.static(range(1, self.lanes)):
+                    near = ti.min(near, r2[k])
+                if near >= self.h * self.h:
+                    continue
+                for k in ti.static(range(self.lanes)):
+                    task(idx[k], j, rij[k], r2[k], sums[k])
 
 
 def _ndrange_offsets(dims: int):

@@ -32,6 +32,8 @@ class Simulation:
         self.kernels = SmoothingKernels(self.dim, h)
         self.grid = Grid(self.particles, dom["lower"], dom["upper"], h)
         self.walls = Solids(config, wall_margin(dom, fluid["spacing"]))
+        if self.walls.has_particles:
+            self.grid.boundary = self.walls.particles.grid  # the `wall` terms of every neighbour sum
         self.forcing = Forcing(self.dim)
         self.solver = SOLVERS[sim["solver"]](self.particles, self.grid, self.kernels, self.walls,
                                              self.forcing, config)

@@ -3,8 +3,8 @@
 
 Solvers hold this as `walls`: `apply(x, v)` is the hard wall every solver applies to the positions it
 integrates (nothing ends inside an obstacle or outside the box), and `particles` is the
-BoundaryParticles set, or None with `boundary.method = "reflect"`; a solver adds the boundary's
-share to its sums under `ti.static(self.walls.has_particles)`.
+BoundaryParticles set, or None with `boundary.method = "reflect"`. The fluid grid sums over them in
+the `wall` terms of `Grid.for_all_neighbors`, which are left out without them.
 """
 import taichi as ti
 
@@ -33,6 +33,11 @@ class Solids:
         place the boundary particles and weigh them with the solver's density kernel."""
         if self.has_particles:
             self.particles.build(*solver.density_kernel(), solver.mass)
+
+    @ti.func
+    def density_wall(self, i, b, rib, r2, s: ti.template()):
+        """The `wall` term of a density sum: s.wall += Ψ_b W(x_i − x_b) (boundary_particles.py)."""
+        self.particles.density_term(i, b, rib, r2, s)
 
     @ti.func
     def apply(self, x, v):

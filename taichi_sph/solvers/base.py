@@ -46,6 +46,8 @@ class Solver:
         # Parameters that may change between steps, by their config key. Constructors only allocate:
         # Simulation writes the values once every field exists (see simulation.py for why).
         self.live = {"simulation.dt": self.dt, "simulation.gravity": self.gravity}
+        # The density sum of Grid.for_all_neighbors: Σ_j W_ij over fluid, Σ_b Ψ_b W_ib over walls.
+        self.DensitySum = ti.types.struct(fluid=ti.f32, wall=ti.f32)
 
     def set(self, key: str, value):
         set_live(self.live[key], value)
@@ -64,6 +66,21 @@ class Solver:
     def stats(self) -> dict:
         """Solver figures for stats.csv (iterations, residuals, ...) since the last call."""
         return {}
+
+    # --- the density sum, the same in every solver (Grid.for_all_neighbors) ----------------------
+    @ti.func
+    def density_pair(self, i, j, rij, r2, s: ti.template()):
+        w = ti.static(self._density_w())
+        s.fluid += w(r2)  # times m once, in density()
+
+    @ti.func
+    def density(self, s):
+        """ρ_i from a sum that density_pair and walls.density_wall added to."""
+        return self.mass * s.fluid + s.wall
+
+    def _density_w(self):
+        kernel, name, _ = self.density_kernel()
+        return getattr(kernel, name)
 
     def density_kernel(self):
         """The kernel boundary particles' volumes are computed with: (an object, the name of its

@@ -84,6 +84,13 @@ class DFSPH(Solver):
         self.alpha = ti.field(ti.f32, cap)
         self.neighbours = ti.field(ti.i32, cap)
         self.grad_b = ti.Vector.field(dim, ti.f32, cap)  # Σ_b Ψ_b ∇W_ib: fixed while the solves run
+        self.drho = ti.field(ti.f32, cap)  # Σ_j m (v_i − v_j)·∇W_ij (+ the walls'), for the solves
+        vec, f32 = ti.types.vector(dim, ti.f32), ti.f32
+        # What each pass sums (Grid.for_all_neighbors); fluid and wall are the density's (base.py).
+        self.AlphaSum = ti.types.struct(fluid=f32, wall=f32, count=f32, grad2=f32, grad=vec, grad_wall=vec)
+        self.ViscositySum = ti.types.struct(visc=vec, wall_weight=vec, wall_visc=vec)
+        self.RateSum = ti.types.struct(drho=f32)
+        self.PressureSum = ti.types.struct(dv=vec)
         self.kappa = ti.field(ti.f32, cap)  # κ applied this step so far (the next warm start)
         self.kappa_v = ti.field(ti.f32, cap)
         self.step_kappa = ti.field(ti.f32, cap)  # what the current pass applies
@@ -98,108 +105,111 @@ class DFSPH(Solver):
         self.alpha_floor = 1e-6 * float(((self.mass * host_dw(dim, h, r)) ** 2).sum())
         self._reset_stats()
 
-    # --- neighbour sums ------------------------------------------------------------------------
+    # --- neighbour sums (Grid.for_all_neighbors) ------------------------------------------------
     @ti.func
-    def _density_task(self, i, j, rij, r2, acc: ti.template()):
-        # acc: (ρ_i, neighbours, Σ_j |m ∇W_ij|², Σ_j m ∇W_ij)
+    def _alpha_pair(self, i, j, rij, r2, s: ti.template()):
         g = self.mass * self.W.grad(rij, ti.sqrt(r2))
-        acc[0] += self.mass * self.W.W(r2)
-        acc[1] += 1.0
-        acc[2] += g.dot(g)
-        for a in ti.static(range(self.dim)):
-            acc[3 + a] += g[a]
+        self.density_pair(i, j, rij, r2, s)
+        s.count += ti.select(r2 < self.kernels.h2, 1.0, 0.0)
+        s.grad2 += g.dot(g)
+        s.grad += g
 
     @ti.func
-    def _boundary_task(self, i, b, rib, r2, acc: ti.template()):
-        # acc: (ρ_i's boundary share, neighbours, Σ_b Ψ_b ∇W_ib)
-        psi = self.walls.particles.psi[b]
-        g = psi * self.W.grad(rib, ti.sqrt(r2))
-        acc[0] += psi * self.W.W(r2)
-        acc[1] += 1.0
-        for a in ti.static(range(self.dim)):
-            acc[2 + a] += g[a]
+    def _alpha_wall(self, i, b, rib, r2, s: ti.template()):
+        self.walls.density_wall(i, b, rib, r2, s)
+        s.count += ti.select(r2 < self.kernels.h2, 1.0, 0.0)
+        s.grad_wall += self.walls.particles.psi[b] * self.W.grad(rib, ti.sqrt(r2))
 
     @ti.func
-    def _divergence_task(self, i, j, rij, r2, acc: ti.template()):
-        v = ti.static(self.particles.v)
-        acc += self.mass * (v[i] - v[j]).dot(self.W.grad(rij, ti.sqrt(r2)))
+    def _alpha_done(self, i, s):
+        rho = self.density(s)
+        grad = s.grad + s.grad_wall
+        push = s.grad + 2.0 * s.grad_wall  # how κ_i moves particle i: the boundary counts twice (mirrored κ)
+        self.grad_b[i] = s.grad_wall
+        self.particles.density[i] = rho
+        self.neighbours[i] = ti.cast(s.count, ti.i32)
+        denom = ti.max(push.dot(grad), 0.0) + s.grad2
+        self.alpha[i] = rho / denom if denom > self.alpha_floor else 0.0
 
     @ti.func
-    def _pressure_task(self, i, j, rij, r2, acc: ti.template()):
-        k, rho = ti.static(self.step_kappa, self.particles.density)
-        acc += self.mass * (k[i] / rho[i] + k[j] / rho[j]) * self.W.grad(rij, ti.sqrt(r2))
-
-    @ti.func
-    def _viscosity_task(self, i, j, rij, r2, acc: ti.template()):
+    def _viscosity_pair(self, i, j, rij, r2, s: ti.template()):
         v, rho = ti.static(self.particles.v, self.particles.density)
         h = self.kernels.h
         vr = (v[i] - v[j]).dot(rij) / (r2 + 0.01 * h * h)
-        acc += (self.mass * self.rest_density / (rho[i] * rho[j]) * vr) * self.W.grad(rij, ti.sqrt(r2))
+        s.visc += (self.mass * self.rest_density / (rho[i] * rho[j]) * vr) * self.W.grad(rij, ti.sqrt(r2))
 
     @ti.func
-    def _boundary_force_task(self, i, b, rib, r2, acc: ti.template()):
-        # acc: (the hydrostatic part of the mirrored pressure, friction). A boundary particle carries
-        # p_i plus the weight of the fluid between them, p_b = p_i + ρ0 g·(x_b − x_i) (Adami et al.
-        # 2012, for a wall at rest); the ρ0 g·(x_b − x_i) part does not depend on κ, so it is applied
-        # here: −Ψ_b (ρ0 g·(x_b − x_i))/ρ0² ∇W_ib. Without it the particles resting on a floor carry
-        # 6% more pressure than ρ0 g d, with it 2% (measured: the 2D tank at rest).
+    def _viscosity_wall(self, i, b, rib, r2, s: ti.template()):
+        # A boundary particle carries p_i plus the weight of the fluid between them, p_b = p_i +
+        # ρ0 g·(x_b − x_i) (Adami et al. 2012, for a wall at rest); the ρ0 g·(x_b − x_i) part does not
+        # depend on κ, so it is applied here: −Ψ_b (ρ0 g·(x_b − x_i))/ρ0² ∇W_ib. Without it the
+        # particles resting on a floor carry 6% more pressure than ρ0 g d, with it 2% (measured: the
+        # 2D tank at rest). And friction: viscosity against a wall at rest.
         h = self.kernels.h
         psi = self.walls.particles.psi[b]
         grad = self.W.grad(rib, ti.sqrt(r2))
-        g = self.gravity[None]
         vr = self.particles.v[i].dot(rib) / (r2 + 0.01 * h * h)
-        for a in ti.static(range(self.dim)):
-            acc[a] += psi / self.rest_density * g.dot(rib) * grad[a]
-            acc[self.dim + a] += psi / self.particles.density[i] * vr * grad[a]
+        s.wall_weight += psi / self.rest_density * self.gravity[None].dot(rib) * grad
+        s.wall_visc += psi / self.particles.density[i] * vr * grad
+
+    @ti.func
+    def _viscosity_done(self, i, s):
+        x, v = self.particles.x[i], self.particles.v[i]
+        nu = self.viscosity[None] / self.rest_density
+        visc = s.visc + self.walls.friction[None] * s.wall_visc
+        a = self.gravity[None] + self.forcing.acceleration(x, v) + s.wall_weight
+        a += 2.0 * (self.dim + 2) * nu * visc
+        self.acc[i] = a
+        # The time in which |v| t + |a| t² = cfl Δx: the positive root, written without cancellation.
+        reach = self.cfl[None] * self.spacing
+        sp, an = v.norm(), a.norm()
+        ti.atomic_min(self.dt_cfl[None], 2.0 * reach / (sp + ti.sqrt(sp * sp + 4.0 * an * reach)))
+
+    @ti.func
+    def _divergence_pair(self, i, j, rij, r2, s: ti.template()):
+        v = ti.static(self.particles.v)
+        s.drho += self.mass * (v[i] - v[j]).dot(self.W.grad(rij, ti.sqrt(r2)))
+
+    @ti.func
+    def _divergence_done(self, i, s):
+        self.drho[i] = s.drho + self.particles.v[i].dot(self.grad_b[i])  # the boundary is at rest
+
+    @ti.func
+    def _pressure_pair(self, i, j, rij, r2, s: ti.template()):
+        k, rho = ti.static(self.step_kappa, self.particles.density)
+        s.dv += self.mass * (k[i] / rho[i] + k[j] / rho[j]) * self.W.grad(rij, ti.sqrt(r2))
+
+    @ti.func
+    def _pressure_done(self, i, s):
+        dv = s.dv + (2.0 * self.step_kappa[i] / self.particles.density[i]) * self.grad_b[i]
+        self.particles.v[i] -= self.dt[None] * dv
 
     # --- parts of the step ---------------------------------------------------------------------
     @ti.func
     def compute_density_alpha(self):
-        for i in range(self.particles.n[None]):
-            acc = ti.Vector.zero(ti.f32, 3 + self.dim)
-            self.grid.for_each_neighbor(i, self.particles.x[i], self._density_task, acc)
-            rho, count = acc[0], acc[1]
-            grad = ti.Vector([acc[3 + a] for a in ti.static(range(self.dim))])
-            push = grad  # how κ_i moves particle i: the boundary counts twice (mirrored κ)
-            if ti.static(self.walls.has_particles):
-                b = ti.Vector.zero(ti.f32, 2 + self.dim)
-                self.walls.particles.for_each_neighbor(i, self.particles.x[i], self._boundary_task, b)
-                gb = ti.Vector([b[2 + a] for a in ti.static(range(self.dim))])
-                rho += b[0]
-                count += b[1]
-                grad += gb
-                push += 2.0 * gb
-                self.grad_b[i] = gb
-            self.particles.density[i] = rho
-            self.neighbours[i] = ti.cast(count, ti.i32)
-            denom = ti.max(push.dot(grad), 0.0) + acc[2]
-            self.alpha[i] = rho / denom if denom > self.alpha_floor else 0.0
+        """ρ_i, the neighbour count, α_i and the boundary's Σ_b Ψ_b ∇W_ib."""
+        self.grid.for_all_neighbors(self._alpha_pair, self._alpha_wall, self.AlphaSum, self._alpha_done)
+
+    @ti.func
+    def accelerations(self):
+        """Non-pressure accelerations into acc, and the CFL step they allow into dt_cfl."""
+        self.dt_cfl[None] = self.dt_max[None]
+        self.grid.for_all_neighbors(self._viscosity_pair, self._viscosity_wall, self.ViscositySum,
+                                    self._viscosity_done)
+
+    @ti.func
+    def density_rate(self):
+        """Σ_j m (v_i − v_j)·∇W_ij (Dρ_i/Dt) for the current velocities, into drho."""
+        self.grid.for_all_neighbors(self._divergence_pair, None, self.RateSum, self._divergence_done)
+
+    @ti.func
+    def apply_pressure(self):
+        """v_i −= Δt Σ_j m (κ_i/ρ_i + κ_j/ρ_j) ∇W_ij, and the mirrored push of the walls."""
+        self.grid.for_all_neighbors(self._pressure_pair, None, self.PressureSum, self._pressure_done)
 
     @ti.kernel
     def _accelerations(self):
-        """Non-pressure accelerations, and the longest step the CFL condition allows with them."""
-        nu = self.viscosity[None] / self.rest_density
-        g = self.gravity[None]
-        c = 2.0 * (self.dim + 2) * nu
-        friction = self.walls.friction[None]
-        reach = self.cfl[None] * self.spacing
-        self.dt_cfl[None] = self.dt_max[None]
-        for i in range(self.particles.n[None]):
-            x, v = self.particles.x[i], self.particles.v[i]
-            visc = ti.Vector.zero(ti.f32, self.dim)
-            self.grid.for_each_neighbor(i, x, self._viscosity_task, visc)
-            a = g + self.forcing.acceleration(x, v)
-            if ti.static(self.walls.has_particles):
-                b = ti.Vector.zero(ti.f32, 2 * self.dim)
-                self.walls.particles.for_each_neighbor(i, x, self._boundary_force_task, b)
-                for k in ti.static(range(self.dim)):
-                    a[k] += b[k]
-                    visc[k] += friction * b[self.dim + k]
-            a += c * visc
-            self.acc[i] = a
-            # The time in which |v| t + |a| t² = cfl Δx: the positive root, written without cancellation.
-            s, an = v.norm(), a.norm()
-            ti.atomic_min(self.dt_cfl[None], 2.0 * reach / (s + ti.sqrt(s * s + 4.0 * an * reach)))
+        self.accelerations()
 
     @ti.kernel
     def _predict_velocity(self):
@@ -217,24 +227,10 @@ class DFSPH(Solver):
         self.dt[None] = dt
 
     @ti.func
-    def apply_pressure(self):
-        dt = self.dt[None]
-        for i in range(self.particles.n[None]):
-            dv = ti.Vector.zero(ti.f32, self.dim)
-            self.grid.for_each_neighbor(i, self.particles.x[i], self._pressure_task, dv)
-            if ti.static(self.walls.has_particles):
-                dv += (2.0 * self.step_kappa[i] / self.particles.density[i]) * self.grad_b[i]
-            self.particles.v[i] -= dt * dv
-
-    @ti.func
     def predicted_error(self, i, divergence: ti.template()):
-        """ρ*_i − ρ0 for the current velocities (density solve), or Δt Dρ_i/Dt (divergence solve,
-        zero for a particle short of neighbours)."""
-        drho = 0.0
-        self.grid.for_each_neighbor(i, self.particles.x[i], self._divergence_task, drho)
-        if ti.static(self.walls.has_particles):
-            drho += self.particles.v[i].dot(self.grad_b[i])  # the boundary is at rest
-        err = self.dt[None] * drho
+        """ρ*_i − ρ0 for the velocities density_rate saw (density solve), or Δt Dρ_i/Dt (divergence
+        solve, zero for a particle short of neighbours)."""
+        err = self.dt[None] * self.drho[i]
         if ti.static(divergence):
             if self.neighbours[i] < self.min_neighbours:
                 err = 0.0
@@ -244,6 +240,7 @@ class DFSPH(Solver):
 
     @ti.kernel
     def _warm_start(self, kappa: ti.template(), divergence: ti.template()):
+        self.density_rate()
         for i in range(self.particles.n[None]):
             k = 0.0
             if self.predicted_error(i, divergence) > 0.0:
@@ -255,9 +252,10 @@ class DFSPH(Solver):
     @ti.kernel
     def _iteration(self, kappa: ti.template(), divergence: ti.template()):
         """One Jacobi pass: the residual of the current velocities, then their correction."""
-        dt = self.dt[None]
         self.residual[None] = 0.0
+        self.density_rate()
         for i in range(self.particles.n[None]):
+            dt = self.dt[None]
             err = ti.max(self.predicted_error(i, divergence), 0.0)
             self.residual[None] += err
             k = OMEGA * err / (dt * dt) * self.alpha[i]  # κ: (ρ* − ρ0)/Δt² α; κ^v: (Dρ/Dt)/Δt α

@@ -5,14 +5,15 @@ symmetric pressure force with (p_i + p_j)/2 (eq. 5) and the symmetric viscosity 
 both per unit volume; acceleration a = f/ρ + g; symplectic Euler; reflecting walls.
 
 Choices where the paper is silent:
-- Particle mass m = ρ0 Δx^dim: a particle is one lattice cell of fluid at rest.
-- h = 2 Δx by default (config.py): about 9 neighbours inside h in 2D and 27 in 3D on the lattice.
+- Particle mass: the one that gives exactly ρ0 in the initial lattice (base.lattice_mass says why not
+  ρ0 Δx^dim).
+- h = 2 Δx by default (defaults.py): about 9 neighbours inside h in 2D and 27 in 3D on the lattice.
 - Negative pressure is kept (the paper's p = k(ρ − ρ0) as written) unless `fluid.clamp_pressure`:
   at a free surface the density deficit then pulls particles together a little, a weak surface
   tension; clamping at zero makes the surface spray instead.
 - Forces on i and j are equal and opposite: F_i = (m/ρ_i) f_i, so the pair term
   m² (p_i + p_j)/(2 ρ_i ρ_j) ∇W_ij is antisymmetric and momentum is conserved exactly.
-- k and μ default to values derived from the scene (config.py): k = c² for a sound speed c ten
+- k and μ default to values derived from the scene (defaults.py): k = c² for a sound speed c ten
   times the largest free-fall speed, μ as a small artificial viscosity ∝ ρ0 h c.
 """
 import taichi as ti
@@ -33,62 +34,50 @@ class Muller03(Solver):
         self.live.update({"fluid.stiffness": self.stiffness, "fluid.viscosity": self.viscosity})
         self.acc = ti.Vector.field(self.dim, ti.f32, particles.capacity)
         self.inv_density = ti.field(ti.f32, particles.capacity)
+        self.ForceSum = ti.types.struct(f=ti.types.vector(self.dim, ti.f32))  # f_i, per unit volume
+
+    # --- neighbour sums (Grid.for_all_neighbors) ------------------------------------------------
+    @ti.func
+    def _density_done(self, i, s):
+        rho = self.density(s)
+        self.particles.density[i] = rho
+        self.inv_density[i] = 1.0 / rho
+        p = self.stiffness[None] * (rho - self.rest_density)
+        if ti.static(self.clamp_pressure):
+            p = ti.max(p, 0.0)
+        self.particles.pressure[i] = p
 
     @ti.func
-    def _density_pair(self, X, xj):
-        return self.kernels.poly6(self.grid.lane_dist2(X, xj))
+    def _force_pair(self, i, j, rij, r2, s: ti.template()):
+        ps, kern = self.particles, self.kernels
+        inv_r = ti.rsqrt(ti.max(r2, 1e-12 * kern.h2))  # j = i adds nothing
+        r = r2 * inv_r
+        pressure = -0.5 * (ps.pressure[i] + ps.pressure[j]) * kern.spiky_grad_scale(r, inv_r)
+        viscosity = self.viscosity[None] * kern.viscosity_lap(r)
+        s.f += self.mass * self.inv_density[j] * (pressure * rij + viscosity * (ps.v[j] - ps.v[i]))
 
     @ti.func
-    def _boundary_force_task(self, i, b, rib, r2, f: ti.template()):
+    def _force_wall(self, i, b, rib, r2, s: ti.template()):
         # A boundary particle is fluid at rest density with p_i (pressure mirroring), at rest.
         psi, rho0 = self.walls.particles.psi[b], self.rest_density
         r = ti.sqrt(r2)
-        f += (-psi * self.particles.pressure[i] / rho0) * self.kernels.spiky_grad(rib, r)
+        s.f += (-psi * self.particles.pressure[i] / rho0) * self.kernels.spiky_grad(rib, r)
         mu = self.walls.friction[None] * self.viscosity[None]
-        f += (mu * psi * self.kernels.viscosity_lap(r) / rho0) * (-self.particles.v[i])
+        s.f += (mu * psi * self.kernels.viscosity_lap(r) / rho0) * (-self.particles.v[i])
 
     @ti.func
+    def _force_done(self, i, s):
+        self.acc[i] = s.f * self.inv_density[i] + self.gravity[None]
+
+    # --- the step ------------------------------------------------------------------------------
+    @ti.func
     def compute_density(self):
-        ps = self.particles
-        self.grid.lane_sums(self._density_pair, ps.density)
-        for i in range(ps.n[None]):
-            k = self.stiffness[None]
-            rho = self.mass * ps.density[i]
-            if ti.static(self.walls.has_particles):
-                rho += self.walls.particles.density(i, ps.x[i])
-            ps.density[i] = rho
-            self.inv_density[i] = 1.0 / rho
-            p = k * (rho - self.rest_density)
-            if ti.static(self.clamp_pressure):
-                p = ti.max(p, 0.0)
-            ps.pressure[i] = p
+        self.grid.for_all_neighbors(self.density_pair, self.walls.density_wall, self.DensitySum,
+                                    self._density_done)
 
     @ti.func
     def compute_acceleration(self):
-        ps, grid, kern = self.particles, self.grid, self.kernels
-        for i in range(ps.n[None]):
-            # Parameters are read inside the parallel loop: read outside it, Taichi passes them
-            # through global temporaries, re-loaded per neighbour under the distance test (2x slower).
-            g, mu = self.gravity[None], self.viscosity[None]
-            xi, vi, pi = ps.x[i], ps.v[i], ps.pressure[i]
-            f = ti.Vector.zero(ti.f32, self.dim)
-            c = grid.cell_coord(xi)
-            for off in ti.static(grid.row_offsets):
-                start, end = grid.row_range(c, off)
-                for j in range(start, end):
-                    rij = xi - ps.x[j]
-                    r2 = rij.dot(rij)
-                    if r2 >= kern.h2:
-                        continue  # (`continue`, not an `if` around the body: it compiles 2x faster)
-                    vj, pj, inv_rho_j = ps.v[j], ps.pressure[j], self.inv_density[j]
-                    inv_r = ti.rsqrt(ti.max(r2, 1e-12 * kern.h2))  # j = i adds nothing
-                    r = r2 * inv_r
-                    pressure = -0.5 * (pi + pj) * kern.spiky_grad_scale(r, inv_r)
-                    viscosity = mu * kern.viscosity_lap(r)
-                    f += self.mass * inv_rho_j * (pressure * rij + viscosity * (vj - vi))
-            if ti.static(self.walls.has_particles):
-                self.walls.particles.for_each_neighbor(i, xi, self._boundary_force_task, f)
-            self.acc[i] = f * self.inv_density[i] + g
+        self.grid.for_all_neighbors(self._force_pair, self._force_wall, self.ForceSum, self._force_done)
 
     @ti.func
     def integrate(self):

@@ -80,45 +80,119 @@ class PBF(Solver):
         self.dp = ti.Vector.field(dim, ti.f32, cap)
         self.omega = ti.Vector.field(1 if dim == 2 else 3, ti.f32, cap)  # ω: a scalar in 2D
         self.v_new = ti.Vector.field(dim, ti.f32, cap)
-        self.grad_b = ti.Vector.field(dim, ti.f32, cap)  # the boundary's share of ∇_i C_i
+        self.grad_b = ti.Vector.field(dim, ti.f32, cap)  # the boundary's share of ∇_i C_i (0 without)
+        vec, f32 = ti.types.vector(dim, ti.f32), ti.f32
+        # What each pass sums (Grid.for_all_neighbors); fluid and wall are the density's (base.py).
+        self.ConstraintSum = ti.types.struct(fluid=f32, wall=f32, grad2=f32, grad=vec, grad_wall=vec)
+        self.CorrectionSum = ti.types.struct(dp=vec)
+        self.VorticitySum = ti.types.struct(omega=ti.types.vector(self.omega.n, f32), xsph=vec, xsph_wall=vec)
+        self.EtaSum = ti.types.struct(eta=vec)
 
-    # --- neighbour sums ------------------------------------------------------------------------
+    # --- neighbour sums (Grid.for_all_neighbors) ------------------------------------------------
     @ti.func
-    def _density_task(self, i, j, rij, r2, acc: ti.template()):
-        acc += self.mass * self.kernels.poly6(r2)
-
-    @ti.func
-    def density(self, i):
-        rho = 0.0
-        self.grid.for_each_neighbor(i, self.particles.x[i], self._density_task, rho)
-        if ti.static(self.walls.has_particles):
-            rho += self.walls.particles.density(i, self.particles.x[i])
-        return rho
-
-    @ti.func
-    def _constraint_task(self, i, j, rij, r2, acc: ti.template()):
-        # acc: (ρ_i, Σ_j |∇_j C_i|², ∇_i C_i); the j = i term has ∇W = 0.
-        g = (self.mass / self.rest_density) * self.kernels.spiky_grad(rij, ti.sqrt(r2))
-        acc[0] += self.mass * self.kernels.poly6(r2)
-        acc[1] += g.dot(g)
-        for a in ti.static(range(self.dim)):
-            acc[2 + a] += g[a]
+    def _grad_c(self, rij, r2):
+        """∇_j C_i = −(m/ρ0) ∇W_ij for a fluid neighbour j; the j = i term is 0."""
+        return (self.mass / self.rest_density) * self.kernels.spiky_grad(rij, ti.sqrt(r2))
 
     @ti.func
-    def _boundary_task(self, i, b, rib, r2, acc: ti.template()):
-        # acc: (ρ_i's boundary share, ∇_i C_i's boundary share)
-        psi = self.walls.particles.psi[b]
-        g = (psi / self.rest_density) * self.kernels.spiky_grad(rib, ti.sqrt(r2))
-        acc[0] += psi * self.kernels.poly6(r2)
-        for a in ti.static(range(self.dim)):
-            acc[1 + a] += g[a]
+    def _constraint_pair(self, i, j, rij, r2, s: ti.template()):
+        g = self._grad_c(rij, r2)
+        self.density_pair(i, j, rij, r2, s)
+        s.grad2 += g.dot(g)
+        s.grad += g
 
     @ti.func
-    def _correction_task(self, i, j, rij, r2, acc: ti.template()):
+    def _constraint_wall(self, i, b, rib, r2, s: ti.template()):
+        self.walls.density_wall(i, b, rib, r2, s)
+        s.grad_wall += (self.walls.particles.psi[b] / self.rest_density) * self.kernels.spiky_grad(rib, ti.sqrt(r2))
+
+    @ti.func
+    def _constraint_done(self, i, s):
+        # Clamping λ, not Δp, keeps the corrections antisymmetric (the docstring).
+        lam_max = MAX_CORRECTION * self.kernels.h / ti.sqrt(self.S0)
+        rho = self.density(s)
+        grad_i = s.grad + s.grad_wall
+        self.grad_b[i] = s.grad_wall
+        self.particles.density[i] = rho
+        c = rho / self.rest_density - 1.0
+        if c < 0.0:
+            c *= self.cohesion[None]
+        eps = self.relaxation[None] * self.S0
+        self.lam[i] = ti.min(ti.max(-c / (grad_i.dot(grad_i) + s.grad2 + eps), -lam_max), lam_max)
+
+    @ti.func
+    def _correction_pair(self, i, j, rij, r2, s: ti.template()):
         w = self.kernels.poly6(r2) * self.inv_w_dq
         s_corr = self.scorr_scale[None] * w ** ti.static(self.scorr_n)
-        coeff = (self.lam[i] + self.lam[j] + s_corr) * self.mass / self.rest_density
-        acc += coeff * self.kernels.spiky_grad(rij, ti.sqrt(r2))
+        s.dp += (self.lam[i] + self.lam[j] + s_corr) * self._grad_c(rij, r2)
+
+    @ti.func
+    def _correction_done(self, i, s):
+        # Mirrored: the wall answers with λ_i, but only pushes (fluid does not stick to it).
+        self.dp[i] = s.dp + 2.0 * ti.min(self.lam[i], 0.0) * self.grad_b[i]
+
+    @ti.func
+    def _density_done(self, i, s):
+        self.particles.density[i] = self.density(s)
+
+    @ti.func
+    def _vorticity_pair(self, i, j, rij, r2, s: ti.template()):
+        # ω_i = Σ_j V_j ∇_i W_ij × (v_j − v_i); XSPH: Σ_j V_ij (v_j − v_i) W_ij with V_ij = 2m/(ρ_i + ρ_j),
+        # symmetric, so that XSPH exchanges momentum in equal parts.
+        rho = ti.static(self.particles.density)
+        dv = self.particles.v[j] - self.particles.v[i]
+        s.omega += (self.mass / rho[j]) * cross(self.kernels.spiky_grad(rij, ti.sqrt(r2)), dv)
+        s.xsph += (2.0 * self.mass / (rho[i] + rho[j])) * self.kernels.poly6(r2) * dv
+
+    @ti.func
+    def _vorticity_wall(self, i, b, rib, r2, s: ti.template()):
+        s.xsph_wall += (self.walls.particles.psi[b] / self.rest_density) * self.kernels.poly6(r2) * -self.particles.v[i]
+
+    @ti.func
+    def _vorticity_done(self, i, s):
+        self.omega[i] = s.omega
+        xsph = s.xsph + self.walls.friction[None] * s.xsph_wall
+        self.v_new[i] = self.particles.v[i] + self.xsph[None] * xsph
+
+    @ti.func
+    def _eta_pair(self, i, j, rij, r2, s: ti.template()):
+        # η = ∇|ω| at i, the direction towards the vortex centre.
+        vol = self.mass / self.particles.density[j]
+        s.eta += vol * (self.omega[j].norm() - self.omega[i].norm()) * self.kernels.spiky_grad(rij, ti.sqrt(r2))
+
+    @ti.func
+    def _eta_done(self, i, s):
+        n = s.eta / (s.eta.norm() + 1e-20)
+        eps = self.dt[None] * self.vorticity[None]
+        self.particles.v[i] = self.v_new[i] + eps * confinement(n, self.omega[i])
+
+    # --- the passes ----------------------------------------------------------------------------
+    @ti.func
+    def constraints(self):
+        """ρ_i, ∇C and λ_i of every particle."""
+        self.grid.for_all_neighbors(self._constraint_pair, self._constraint_wall, self.ConstraintSum,
+                                    self._constraint_done)
+
+    @ti.func
+    def corrections(self):
+        """Δp_i from the λ (eq. 12, 14), into dp."""
+        self.grid.for_all_neighbors(self._correction_pair, None, self.CorrectionSum, self._correction_done)
+
+    @ti.func
+    def densities(self):
+        self.grid.for_all_neighbors(self.density_pair, self.walls.density_wall, self.DensitySum,
+                                    self._density_done)
+
+    @ti.func
+    def vorticity_xsph(self):
+        """ω_i, and the velocities after XSPH, into v_new."""
+        self.grid.for_all_neighbors(self._vorticity_pair, self._vorticity_wall, self.VorticitySum,
+                                    self._vorticity_done)
+
+    @ti.func
+    def confine(self):
+        """v = v_new plus vorticity confinement."""
+        self.grid.for_all_neighbors(self._eta_pair, None, self.EtaSum, self._eta_done)
 
     # --- the step ------------------------------------------------------------------------------
     @ti.kernel
@@ -137,34 +211,8 @@ class PBF(Solver):
 
     @ti.kernel
     def _project(self):
-        # Clamping λ, not Δp, keeps the corrections antisymmetric (the docstring).
-        lam_max = MAX_CORRECTION * self.kernels.h / ti.sqrt(self.S0)
-        for i in range(self.particles.n[None]):
-            # Parameters are read inside the parallel loops (muller03.py says why).
-            eps, cohesion = self.relaxation[None] * self.S0, self.cohesion[None]
-            acc = ti.Vector.zero(ti.f32, 2 + self.dim)
-            self.grid.for_each_neighbor(i, self.particles.x[i], self._constraint_task, acc)
-            rho = acc[0]
-            grad_i = ti.Vector([acc[2 + a] for a in ti.static(range(self.dim))])
-            if ti.static(self.walls.has_particles):
-                b = ti.Vector.zero(ti.f32, 1 + self.dim)
-                self.walls.particles.for_each_neighbor(i, self.particles.x[i], self._boundary_task, b)
-                gb = ti.Vector([b[1 + a] for a in ti.static(range(self.dim))])
-                rho += b[0]
-                grad_i += gb
-                self.grad_b[i] = gb
-            self.particles.density[i] = rho
-            c = rho / self.rest_density - 1.0
-            if c < 0.0:
-                c *= cohesion
-            self.lam[i] = ti.min(ti.max(-c / (grad_i.dot(grad_i) + acc[1] + eps), -lam_max), lam_max)
-        for i in range(self.particles.n[None]):
-            dp = ti.Vector.zero(ti.f32, self.dim)
-            self.grid.for_each_neighbor(i, self.particles.x[i], self._correction_task, dp)
-            if ti.static(self.walls.has_particles):
-                # Mirrored: the wall answers with λ_i, but only pushes (fluid does not stick to it).
-                dp += 2.0 * ti.min(self.lam[i], 0.0) * self.grad_b[i]
-            self.dp[i] = dp
+        self.constraints()
+        self.corrections()
         for i in range(self.particles.n[None]):
             x = self.particles.x[i] + self.dp[i]
             xw, _ = self.walls.apply(x, self.particles.v[i])
@@ -172,56 +220,15 @@ class PBF(Solver):
             self.disp[i] += self.dp[i] + (xw - x)
             self.lam_sum[i] += self.lam[i]
 
-    @ti.func
-    def _vorticity_task(self, i, j, rij, r2, acc: ti.template()):
-        # acc: (ω_i, XSPH sum). ω_i = Σ_j V_j ∇_i W_ij × (v_j − v_i); XSPH: Σ_j V_ij (v_j − v_i) W_ij
-        # with V_ij = 2m/(ρ_i + ρ_j), symmetric, so that XSPH exchanges momentum in equal parts.
-        rho = ti.static(self.particles.density)
-        vol = self.mass / rho[j]
-        dv = self.particles.v[j] - self.particles.v[i]
-        gw = self.kernels.spiky_grad(rij, ti.sqrt(r2))
-        w = cross(gw, dv)
-        xs = (2.0 * self.mass / (rho[i] + rho[j])) * self.kernels.poly6(r2) * dv
-        for a in ti.static(range(w.n)):
-            acc[a] += vol * w[a]
-        for a in ti.static(range(self.dim)):
-            acc[w.n + a] += xs[a]
-
-    @ti.func
-    def _boundary_xsph_task(self, i, b, rib, r2, acc: ti.template()):
-        acc += (self.walls.particles.psi[b] / self.rest_density) * self.kernels.poly6(r2) * -self.particles.v[i]
-
-    @ti.func
-    def _eta_task(self, i, j, rij, r2, acc: ti.template()):
-        # η = ∇|ω| at i, the direction towards the vortex centre.
-        vol = self.mass / self.particles.density[j]
-        acc += vol * (self.omega[j].norm() - self.omega[i].norm()) * self.kernels.spiky_grad(rij, ti.sqrt(r2))
-
     @ti.kernel
     def _finish(self):
         for i in range(self.particles.n[None]):
             dt = self.dt[None]
             self.particles.v[i] += self.disp[i] / dt
             self.particles.pressure[i] = -self.rest_density * self.lam_sum[i] / (dt * dt)
-        for i in range(self.particles.n[None]):
-            self.particles.density[i] = self.density(i)
-        nw = ti.static(self.omega.n)
-        for i in range(self.particles.n[None]):
-            acc = ti.Vector.zero(ti.f32, nw + self.dim)
-            self.grid.for_each_neighbor(i, self.particles.x[i], self._vorticity_task, acc)
-            self.omega[i] = ti.Vector([acc[a] for a in ti.static(range(nw))])
-            xsph = ti.Vector([acc[nw + a] for a in ti.static(range(self.dim))])
-            if ti.static(self.walls.has_particles):
-                xb = ti.Vector.zero(ti.f32, self.dim)
-                self.walls.particles.for_each_neighbor(i, self.particles.x[i], self._boundary_xsph_task, xb)
-                xsph += self.walls.friction[None] * xb
-            self.v_new[i] = self.particles.v[i] + self.xsph[None] * xsph
-        for i in range(self.particles.n[None]):
-            eta = ti.Vector.zero(ti.f32, self.dim)
-            self.grid.for_each_neighbor(i, self.particles.x[i], self._eta_task, eta)
-            n = eta / (eta.norm() + 1e-20)
-            eps = self.dt[None] * self.vorticity[None]
-            self.particles.v[i] = self.v_new[i] + eps * confinement(n, self.omega[i])
+        self.densities()
+        self.vorticity_xsph()
+        self.confine()
 
     def step(self):
         iterations = int(self.iterations[None])
@@ -236,8 +243,7 @@ class PBF(Solver):
     @ti.kernel
     def _refresh(self):
         self.grid.build()
-        for i in range(self.particles.n[None]):
-            self.particles.density[i] = self.density(i)
+        self.densities()
 
     def refresh(self):
         self._refresh()
