@@ -1,5 +1,6 @@
 """A/B of two checkouts in one process: each one's package is copied under its own name, both
-simulations run in one Taichi runtime and are timed in interleaved blocks, best of REPS.
+simulations run in one Taichi runtime and are timed in interleaved blocks, best of REPS: particle-steps
+per second, and simulated seconds per wall second (the two differ where a solver chooses its step).
 
     python benchmarks/ab.py REPO_A REPO_B CONFIG WARMUP BLOCK REPS [--set KEY=VALUE ...]
 
@@ -31,9 +32,14 @@ for name in ("sph_a", "sph_b"):
     sim = simulation.Simulation(config.load(cfg_path, sets))
     sim.advance(warm); ti.sync()
     sims.append(sim)
-best = [1e9, 1e9]
+best, real = [1e9, 1e9], [0.0, 0.0]  # best block; best simulated seconds per wall second
 for _ in range(reps):
     for k, sim in enumerate(sims):
-        t = time.perf_counter(); sim.advance(block); ti.sync(); best[k] = min(best[k], time.perf_counter() - t)
+        t, t_sim = time.perf_counter(), sim.time
+        sim.advance(block); ti.sync()
+        wall = time.perf_counter() - t
+        best[k] = min(best[k], wall)
+        real[k] = max(real[k], (sim.time - t_sim) / wall)
 rates = [s.n * block / b for s, b in zip(sims, best)]
-print(f"A {rates[0]:.3g}  B {rates[1]:.3g}  B/A {rates[1] / rates[0]:.3f}")
+print(f"particle-steps/s: A {rates[0]:.3g}  B {rates[1]:.3g}  B/A {rates[1] / rates[0]:.3f}")
+print(f"simulated s per wall s: A {real[0]:.4f}  B {real[1]:.4f}  B/A {real[1] / real[0]:.3f}")
