@@ -93,7 +93,7 @@ class DFSPH(Solver):
         self.PressureSum = ti.types.struct(dv=vec)
         self.kappa = ti.field(ti.f32, cap)  # κ applied this step so far (the next warm start)
         self.kappa_v = ti.field(ti.f32, cap)
-        self.step_kappa = ti.field(ti.f32, cap)  # what the current pass applies
+        self.step_kappa = ti.field(ti.f32, cap)  # κ_i/ρ_i: what the current pass applies (divided once)
         grid.carry(self.kappa)
         grid.carry(self.kappa_v)
         self.acc = ti.Vector.field(dim, ti.f32, cap)
@@ -176,12 +176,12 @@ class DFSPH(Solver):
 
     @ti.func
     def _pressure_pair(self, i, j, rij, r2, s: ti.template()):
-        k, rho = ti.static(self.step_kappa, self.particles.density)
-        s.dv += self.mass * (k[i] / rho[i] + k[j] / rho[j]) * self.W.grad(rij, ti.sqrt(r2))
+        k = ti.static(self.step_kappa)
+        s.dv += self.mass * (k[i] + k[j]) * self.W.grad(rij, ti.sqrt(r2))
 
     @ti.func
     def _pressure_done(self, i, s):
-        dv = s.dv + (2.0 * self.step_kappa[i] / self.particles.density[i]) * self.grad_b[i]
+        dv = s.dv + (2.0 * self.step_kappa[i]) * self.grad_b[i]
         self.particles.v[i] -= self.dt[None] * dv
 
     # --- parts of the step ---------------------------------------------------------------------
@@ -246,7 +246,7 @@ class DFSPH(Solver):
             if self.predicted_error(i, divergence) > 0.0:
                 k = WARM_START * kappa[i]
             kappa[i] = k
-            self.step_kappa[i] = k
+            self.step_kappa[i] = k / self.particles.density[i]
         self.apply_pressure()
 
     @ti.kernel
@@ -259,7 +259,7 @@ class DFSPH(Solver):
             err = ti.max(self.predicted_error(i, divergence), 0.0)
             self.residual[None] += err
             k = OMEGA * err / (dt * dt) * self.alpha[i]  # κ: (ρ* − ρ0)/Δt² α; κ^v: (Dρ/Dt)/Δt α
-            self.step_kappa[i] = k
+            self.step_kappa[i] = k / self.particles.density[i]
             kappa[i] += k
         self.apply_pressure()
 
