@@ -75,7 +75,8 @@ class BoundaryParticles:
 
     @ti.kernel
     def _volumes(self, scale: ti.f32):
-        self.grid.for_all_neighbors(self._volume_pair, None, ti.types.struct(w=ti.f32), self._volume_done)
+        self.grid.for_all_neighbors(self._volume_pair, None, ti.types.struct(w=ti.f32), self._volume_done,
+                                    test=False)
         for b in range(self.count):
             self.psi[b] = scale / self.psi[b]
 

@@ -8,31 +8,44 @@ A rebuild is: count particles per cell with atomics, an exclusive prefix sum (sc
 a per-cell sort that makes the order deterministic, then a gather that reorders the particle fields so
 that neighbours sit close in memory. There is no cap on particles per cell or neighbours per particle.
 
-Every solver sums over neighbours one way, `for_all_neighbors(pair, wall, Sum, done)`: a pass names
-what it sums as a struct, adds each neighbour's share in `pair` (and each boundary particle's in
-`wall`, or None), and uses the sums in `done`. For example a particle-separation pass (one PBF
-iteration: the density, then the position correction), in a solver's kernel:
+Every solver sums over neighbours one way, `for_all_neighbors(pair, wall, start, done)`: a pass names
+what it sums as a struct, starts it (zero, or with particle i's own values that pair reads), adds each
+neighbour's share in `pair` (and each boundary particle's in `wall`, or None), and uses the sums in
+`done`. For example a particle-separation pass (one PBF iteration: the density and λ, then the position
+correction), in a solver's kernel:
 
-    Sum = ti.types.struct(fluid=ti.f32, wall=ti.f32, grad=ti.types.vector(dim, ti.f32))
+    Lambda = ti.types.struct(fluid=ti.f32, wall=ti.f32, grad=vec, grad2=ti.f32)
+    Shift = ti.types.struct(dp=vec, lam=ti.f32)
 
     @ti.func
-    def _pair(self, i, j, rij, r2, s: ti.template()):
+    def _lambda_pair(self, i, j, rij, r2, s: ti.template()):
         self.density_pair(i, j, rij, r2, s)            # s.fluid += W(r²) (solvers/base.py)
-        s.grad += self.kernels.spiky_grad(rij, ti.sqrt(r2))
+        g = self.kernels.spiky_grad(rij, ti.sqrt(r2))
+        s.grad += g
+        s.grad2 += g.dot(g)
 
     @ti.func
-    def _done(self, i, s):
-        self.lam[i] = ...self.density(s)...              # ρ_i = m s.fluid + s.wall
+    def _lambda_done(self, i, s):
+        rho = self.density(s)                            # m s.fluid + s.wall
+        self.lam[i] = ...
+
+    @ti.func
+    def _shift_start(self, i):
+        return Shift(lam=self.lam[i])                    # read once, not once per neighbour
+
+    @ti.func
+    def _shift_pair(self, i, j, rij, r2, s: ti.template()):
+        s.dp += (s.lam + self.lam[j]) * self.kernels.spiky_grad(rij, ti.sqrt(r2))
 
     @ti.kernel
     def separate(self):
         self.grid.build()
-        self.grid.for_all_neighbors(self._pair, self.walls.density_wall, Sum, self._done)
-        self.grid.for_all_neighbors(self._shift_pair, None, ShiftSum, self._shift_done)
+        self.grid.for_all_neighbors(self._lambda_pair, self.walls.density_wall, Lambda, self._lambda_done)
+        self.grid.for_all_neighbors(self._shift_pair, None, self._shift_start, self._shift_done)
 
-Passes follow one another inside a kernel (each is a parallel loop); a pass must not write what its
-own `pair` reads. `for_each_neighbor(i, xi, task, acc)` is the plain query around any point (tests and
-probes use it).
+Passes run one after another inside a kernel (each is a parallel loop); a pass must not write in
+`done` what its own `pair` reads. pbf.py's constraints and corrections are the full version.
+`for_each_neighbor(i, xi, task, acc)` is the plain query around any one point (tests and probes).
 """
 import math
 
@@ -182,60 +195,85 @@ class Grid:
         return c
 
     @ti.func
-    def for_all_neighbors(self, pair: ti.template(), wall: ti.template(), Sum: ti.template(),
-                          done: ti.template()):
-        """For every live slot i: s = Sum() (all zero); pair(i, j, x_i − x_j, r², s) over the slots j
-        of the 3^dim cells around i; wall(i, b, x_i − x_b, r², s) over the boundary particles b near
-        i (when `boundary` is set and wall is not None); then done(i, s).
+    def for_all_neighbors(self, pair: ti.template(), wall: ti.template(), start: ti.template(),
+                          done: ti.template(), lanes: ti.template() = 0, test: ti.template() = True):
+        """For every live slot i: s = start(i); pair(i, j, x_i − x_j, r², s) over the slots j near i;
+        wall(i, b, x_i − x_b, r², s) over the boundary particles b near i (when `boundary` is set and
+        wall is not None); then done(i, s). Call at the top level of a kernel, after `build`.
 
-        Candidates are not tested against h: each pair and wall term must vanish for r² ≥ h² (the
-        kernels do; a count uses ti.select(r2 < h2, 1, 0)). The particles of one cell share their
-        candidates, so each x_j is loaded once for LANES particles and the same arithmetic runs
-        across the lanes, which the compiler turns into SIMD. Call at the top level of a kernel,
-        after `build`; parameters read inside pair, wall and done are read inside the parallel loop
-        (read outside it, Taichi re-loads them per neighbour from global temporaries, 2x slower).
+        s is a ti.types.struct: its sums, and the values of particle i that pair reads for every
+        neighbour. start is that struct type (all zero), or a ti.func of i returning it with those
+        values filled in: read there, they are loaded once per particle, not once per neighbour.
+
+        The particles of one cell share their candidates (the slots of the 3^dim cells around it):
+        each x_j is loaded once for `lanes` particles (0: LANES) and the same arithmetic runs across
+        them, which the compiler can turn into SIMD. With `test`, a candidate that no lane has within
+        h is skipped; pair still sees candidates beyond h for the other lanes, and without `test`
+        (for sums as cheap as the test, such as density) it sees them all. So each pair and wall term
+        must vanish for r² ≥ h² (the kernels do; a count adds ti.select(r2 < h2, 1, 0)), and `lanes`
+        and `test` change only the speed. Which is fastest depends on the pass (benchmarks/passes.py):
+        measured on 2 CPU cores, one lane for the heaviest sums, LANES for the rest.
+
+        Parameters read inside pair, wall and done are read inside the parallel loop (read outside
+        it, Taichi re-loads them per neighbour from global temporaries, 2x slower).
         """
         x = ti.static(self.particles.x)
-        lanes = ti.static(self.lanes)
+        n = ti.static(lanes or self.lanes)
         for cell in range(self.num_cells):
             lo, hi = self.cell_start[cell], self.cell_start[cell + 1]
             c = self.cell_of_index(cell)
             base = lo
             while base < hi:
                 # Unused lanes repeat the cell's last particle and are not written.
-                idx = [ti.min(base + k, hi - 1) for k in ti.static(range(lanes))]
-                X = [x[idx[k]] for k in ti.static(range(lanes))]
-                sums = [Sum() for _ in ti.static(range(lanes))]
-                self._lane_rows(c, idx, X, pair, sums)
+                idx = [ti.min(base + k, hi - 1) for k in ti.static(range(n))]
+                X = [x[idx[k]] for k in ti.static(range(n))]
+                begin = ti.static(_starter(start))
+                sums = [begin(idx[k]) for k in ti.static(range(n))]
+                self._lane_rows(c, idx, X, pair, sums, test)
                 if ti.static(self._sums_walls(wall)):
                     # Both grids have cells of size h: the boundary cells around this cell's centre
                     # hold every boundary particle within h of its particles.
                     centre = ti.Vector(self.lower) + (c + 0.5) * self.cell_size
-                    self.boundary._lane_rows(self.boundary.cell_coord(centre), idx, X, wall, sums)
-                for k in ti.static(range(lanes)):
+                    self.boundary._lane_rows(self.boundary.cell_coord(centre), idx, X, wall, sums, test)
+                for k in ti.static(range(n)):
                     if base + k < hi:
                         done(idx[k], sums[k])
-                base += lanes
+                base += n
 
     def _sums_walls(self, wall) -> bool:
         return wall is not None and self.boundary is not None
 
     @ti.func
-    def _lane_rows(self, c, idx: ti.template(), X: ti.template(), task: ti.template(), sums: ti.template()):
+    def _lane_rows(self, c, idx: ti.template(), X: ti.template(), task: ti.template(), sums: ti.template(),
+                   test: ti.template()):
         """task(idx[k], j, X[k] − x_j, r², sums[k]) for every lane k and every slot j around cell c."""
+        n = ti.static(len(idx))
         for off in ti.static(self.row_offsets):
             start, end = self.row_range(c, off)
             for j in range(start, end):
                 xj = self.particles.x[j]
-                rij = [X[k] - xj for k in ti.static(range(self.lanes))]
-                r2 = [rij[k].dot(rij[k]) for k in ti.static(range(self.lanes))]
-                near = r2[0]
-                for k in ti.static(range(1, self.lanes)):
-                    near = ti.min(near, r2[k])
-                if near >= self.h * self.h:
-                    continue
-                for k in ti.static(range(self.lanes)):
+                rij = [X[k] - xj for k in ti.static(range(n))]
+                r2 = [rij[k].dot(rij[k]) for k in ti.static(range(n))]
+                if ti.static(test):
+                    near = r2[0]
+                    for k in ti.static(range(1, n)):
+                        near = ti.min(near, r2[k])
+                    if near >= self.h * self.h:
+                        continue  # (`continue`, not an `if` around the body: it compiles 2x faster)
+                for k in ti.static(range(n)):
                     task(idx[k], j, rij[k], r2[k], sums[k])
+
+
+def _starter(start):
+    """for_all_neighbors' start as a function of i: a struct type starts at zero."""
+    if not isinstance(start, ti.lang.struct.StructType):
+        return start
+
+    @ti.func
+    def zero(i):
+        return start()
+
+    return zero
 
 
 def _ndrange_offsets(dims: int):

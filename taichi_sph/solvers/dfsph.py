@@ -88,9 +88,10 @@ class DFSPH(Solver):
         vec, f32 = ti.types.vector(dim, ti.f32), ti.f32
         # What each pass sums (Grid.for_all_neighbors); fluid and wall are the density's (base.py).
         self.AlphaSum = ti.types.struct(fluid=f32, wall=f32, count=f32, grad2=f32, grad=vec, grad_wall=vec)
-        self.ViscositySum = ti.types.struct(visc=vec, wall_weight=vec, wall_visc=vec)
-        self.RateSum = ti.types.struct(drho=f32)
-        self.PressureSum = ti.types.struct(dv=vec)
+        # After the sums, particle i's own values that pair reads, loaded once (the _start functions).
+        self.ViscositySum = ti.types.struct(visc=vec, wall_weight=vec, wall_visc=vec, v=vec, rho=f32)
+        self.RateSum = ti.types.struct(drho=f32, v=vec)
+        self.PressureSum = ti.types.struct(dv=vec, k=f32)
         self.kappa = ti.field(ti.f32, cap)  # κ applied this step so far (the next warm start)
         self.kappa_v = ti.field(ti.f32, cap)
         self.step_kappa = ti.field(ti.f32, cap)  # κ_i/ρ_i: what the current pass applies (divided once)
@@ -132,11 +133,15 @@ class DFSPH(Solver):
         self.alpha[i] = rho / denom if denom > self.alpha_floor else 0.0
 
     @ti.func
+    def _viscosity_start(self, i):
+        return self.ViscositySum(v=self.particles.v[i], rho=self.particles.density[i])
+
+    @ti.func
     def _viscosity_pair(self, i, j, rij, r2, s: ti.template()):
-        v, rho = ti.static(self.particles.v, self.particles.density)
         h = self.kernels.h
-        vr = (v[i] - v[j]).dot(rij) / (r2 + 0.01 * h * h)
-        s.visc += (self.mass * self.rest_density / (rho[i] * rho[j]) * vr) * self.W.grad(rij, ti.sqrt(r2))
+        vr = (s.v - self.particles.v[j]).dot(rij) / (r2 + 0.01 * h * h)
+        rho_ij = s.rho * self.particles.density[j]
+        s.visc += (self.mass * self.rest_density / rho_ij * vr) * self.W.grad(rij, ti.sqrt(r2))
 
     @ti.func
     def _viscosity_wall(self, i, b, rib, r2, s: ti.template()):
@@ -148,9 +153,9 @@ class DFSPH(Solver):
         h = self.kernels.h
         psi = self.walls.particles.psi[b]
         grad = self.W.grad(rib, ti.sqrt(r2))
-        vr = self.particles.v[i].dot(rib) / (r2 + 0.01 * h * h)
+        vr = s.v.dot(rib) / (r2 + 0.01 * h * h)
         s.wall_weight += psi / self.rest_density * self.gravity[None].dot(rib) * grad
-        s.wall_visc += psi / self.particles.density[i] * vr * grad
+        s.wall_visc += psi / s.rho * vr * grad
 
     @ti.func
     def _viscosity_done(self, i, s):
@@ -166,18 +171,24 @@ class DFSPH(Solver):
         ti.atomic_min(self.dt_cfl[None], 2.0 * reach / (sp + ti.sqrt(sp * sp + 4.0 * an * reach)))
 
     @ti.func
+    def _divergence_start(self, i):
+        return self.RateSum(v=self.particles.v[i])
+
+    @ti.func
     def _divergence_pair(self, i, j, rij, r2, s: ti.template()):
-        v = ti.static(self.particles.v)
-        s.drho += self.mass * (v[i] - v[j]).dot(self.W.grad(rij, ti.sqrt(r2)))
+        s.drho += self.mass * (s.v - self.particles.v[j]).dot(self.W.grad(rij, ti.sqrt(r2)))
 
     @ti.func
     def _divergence_done(self, i, s):
         self.drho[i] = s.drho + self.particles.v[i].dot(self.grad_b[i])  # the boundary is at rest
 
     @ti.func
+    def _pressure_start(self, i):
+        return self.PressureSum(k=self.step_kappa[i])
+
+    @ti.func
     def _pressure_pair(self, i, j, rij, r2, s: ti.template()):
-        k = ti.static(self.step_kappa)
-        s.dv += self.mass * (k[i] + k[j]) * self.W.grad(rij, ti.sqrt(r2))
+        s.dv += self.mass * (s.k + self.step_kappa[j]) * self.W.grad(rij, ti.sqrt(r2))
 
     @ti.func
     def _pressure_done(self, i, s):
@@ -188,24 +199,24 @@ class DFSPH(Solver):
     @ti.func
     def compute_density_alpha(self):
         """ρ_i, the neighbour count, α_i and the boundary's Σ_b Ψ_b ∇W_ib."""
-        self.grid.for_all_neighbors(self._alpha_pair, self._alpha_wall, self.AlphaSum, self._alpha_done)
+        self.grid.for_all_neighbors(self._alpha_pair, self._alpha_wall, self.AlphaSum, self._alpha_done, lanes=1)
 
     @ti.func
     def accelerations(self):
         """Non-pressure accelerations into acc, and the CFL step they allow into dt_cfl."""
         self.dt_cfl[None] = self.dt_max[None]
-        self.grid.for_all_neighbors(self._viscosity_pair, self._viscosity_wall, self.ViscositySum,
-                                    self._viscosity_done)
+        self.grid.for_all_neighbors(self._viscosity_pair, self._viscosity_wall, self._viscosity_start,
+                                    self._viscosity_done, lanes=1)
 
     @ti.func
     def density_rate(self):
         """Σ_j m (v_i − v_j)·∇W_ij (Dρ_i/Dt) for the current velocities, into drho."""
-        self.grid.for_all_neighbors(self._divergence_pair, None, self.RateSum, self._divergence_done)
+        self.grid.for_all_neighbors(self._divergence_pair, None, self._divergence_start, self._divergence_done)
 
     @ti.func
     def apply_pressure(self):
         """v_i −= Δt Σ_j m (κ_i/ρ_i + κ_j/ρ_j) ∇W_ij, and the mirrored push of the walls."""
-        self.grid.for_all_neighbors(self._pressure_pair, None, self.PressureSum, self._pressure_done)
+        self.grid.for_all_neighbors(self._pressure_pair, None, self._pressure_start, self._pressure_done)
 
     @ti.kernel
     def _accelerations(self):

@@ -34,7 +34,9 @@ class Muller03(Solver):
         self.live.update({"fluid.stiffness": self.stiffness, "fluid.viscosity": self.viscosity})
         self.acc = ti.Vector.field(self.dim, ti.f32, particles.capacity)
         self.inv_density = ti.field(ti.f32, particles.capacity)
-        self.ForceSum = ti.types.struct(f=ti.types.vector(self.dim, ti.f32))  # f_i, per unit volume
+        vec = ti.types.vector(self.dim, ti.f32)
+        # f: f_i per unit volume; p, v, mu: particle i's, read once (Grid.for_all_neighbors).
+        self.ForceSum = ti.types.struct(f=vec, p=ti.f32, v=vec, mu=ti.f32)
 
     # --- neighbour sums (Grid.for_all_neighbors) ------------------------------------------------
     @ti.func
@@ -52,18 +54,22 @@ class Muller03(Solver):
         ps, kern = self.particles, self.kernels
         inv_r = ti.rsqrt(ti.max(r2, 1e-12 * kern.h2))  # j = i adds nothing
         r = r2 * inv_r
-        pressure = -0.5 * (ps.pressure[i] + ps.pressure[j]) * kern.spiky_grad_scale(r, inv_r)
-        viscosity = self.viscosity[None] * kern.viscosity_lap(r)
-        s.f += self.mass * self.inv_density[j] * (pressure * rij + viscosity * (ps.v[j] - ps.v[i]))
+        pressure = -0.5 * (s.p + ps.pressure[j]) * kern.spiky_grad_scale(r, inv_r)
+        viscosity = s.mu * kern.viscosity_lap(r)
+        s.f += self.mass * self.inv_density[j] * (pressure * rij + viscosity * (ps.v[j] - s.v))
 
     @ti.func
     def _force_wall(self, i, b, rib, r2, s: ti.template()):
         # A boundary particle is fluid at rest density with p_i (pressure mirroring), at rest.
         psi, rho0 = self.walls.particles.psi[b], self.rest_density
         r = ti.sqrt(r2)
-        s.f += (-psi * self.particles.pressure[i] / rho0) * self.kernels.spiky_grad(rib, r)
-        mu = self.walls.friction[None] * self.viscosity[None]
-        s.f += (mu * psi * self.kernels.viscosity_lap(r) / rho0) * (-self.particles.v[i])
+        s.f += (-psi * s.p / rho0) * self.kernels.spiky_grad(rib, r)
+        mu = self.walls.friction[None] * s.mu
+        s.f += (mu * psi * self.kernels.viscosity_lap(r) / rho0) * (-s.v)
+
+    @ti.func
+    def _force_start(self, i):
+        return self.ForceSum(p=self.particles.pressure[i], v=self.particles.v[i], mu=self.viscosity[None])
 
     @ti.func
     def _force_done(self, i, s):
@@ -73,11 +79,11 @@ class Muller03(Solver):
     @ti.func
     def compute_density(self):
         self.grid.for_all_neighbors(self.density_pair, self.walls.density_wall, self.DensitySum,
-                                    self._density_done)
+                                    self._density_done, test=False)
 
     @ti.func
     def compute_acceleration(self):
-        self.grid.for_all_neighbors(self._force_pair, self._force_wall, self.ForceSum, self._force_done)
+        self.grid.for_all_neighbors(self._force_pair, self._force_wall, self._force_start, self._force_done)
 
     @ti.func
     def integrate(self):

@@ -84,9 +84,11 @@ class PBF(Solver):
         vec, f32 = ti.types.vector(dim, ti.f32), ti.f32
         # What each pass sums (Grid.for_all_neighbors); fluid and wall are the density's (base.py).
         self.ConstraintSum = ti.types.struct(fluid=f32, wall=f32, grad2=f32, grad=vec, grad_wall=vec)
-        self.CorrectionSum = ti.types.struct(dp=vec)
-        self.VorticitySum = ti.types.struct(omega=ti.types.vector(self.omega.n, f32), xsph=vec, xsph_wall=vec)
-        self.EtaSum = ti.types.struct(eta=vec)
+        # After the sums, particle i's own values that pair reads, loaded once (the _start functions).
+        self.CorrectionSum = ti.types.struct(dp=vec, lam=f32, scorr=f32)
+        self.VorticitySum = ti.types.struct(omega=ti.types.vector(self.omega.n, f32), xsph=vec, xsph_wall=vec,
+                                            rho=f32, v=vec)
+        self.EtaSum = ti.types.struct(eta=vec, w=f32)
 
     # --- neighbour sums (Grid.for_all_neighbors) ------------------------------------------------
     @ti.func
@@ -121,10 +123,14 @@ class PBF(Solver):
         self.lam[i] = ti.min(ti.max(-c / (grad_i.dot(grad_i) + s.grad2 + eps), -lam_max), lam_max)
 
     @ti.func
+    def _correction_start(self, i):
+        return self.CorrectionSum(lam=self.lam[i], scorr=self.scorr_scale[None])
+
+    @ti.func
     def _correction_pair(self, i, j, rij, r2, s: ti.template()):
         w = self.kernels.poly6(r2) * self.inv_w_dq
-        s_corr = self.scorr_scale[None] * w ** ti.static(self.scorr_n)
-        s.dp += (self.lam[i] + self.lam[j] + s_corr) * self._grad_c(rij, r2)
+        s_corr = s.scorr * w ** ti.static(self.scorr_n)
+        s.dp += (s.lam + self.lam[j] + s_corr) * self._grad_c(rij, r2)
 
     @ti.func
     def _correction_done(self, i, s):
@@ -136,17 +142,21 @@ class PBF(Solver):
         self.particles.density[i] = self.density(s)
 
     @ti.func
+    def _vorticity_start(self, i):
+        return self.VorticitySum(rho=self.particles.density[i], v=self.particles.v[i])
+
+    @ti.func
     def _vorticity_pair(self, i, j, rij, r2, s: ti.template()):
         # ω_i = Σ_j V_j ∇_i W_ij × (v_j − v_i); XSPH: Σ_j V_ij (v_j − v_i) W_ij with V_ij = 2m/(ρ_i + ρ_j),
         # symmetric, so that XSPH exchanges momentum in equal parts.
-        rho = ti.static(self.particles.density)
-        dv = self.particles.v[j] - self.particles.v[i]
-        s.omega += (self.mass / rho[j]) * cross(self.kernels.spiky_grad(rij, ti.sqrt(r2)), dv)
-        s.xsph += (2.0 * self.mass / (rho[i] + rho[j])) * self.kernels.poly6(r2) * dv
+        rho_j = self.particles.density[j]
+        dv = self.particles.v[j] - s.v
+        s.omega += (self.mass / rho_j) * cross(self.kernels.spiky_grad(rij, ti.sqrt(r2)), dv)
+        s.xsph += (2.0 * self.mass / (s.rho + rho_j)) * self.kernels.poly6(r2) * dv
 
     @ti.func
     def _vorticity_wall(self, i, b, rib, r2, s: ti.template()):
-        s.xsph_wall += (self.walls.particles.psi[b] / self.rest_density) * self.kernels.poly6(r2) * -self.particles.v[i]
+        s.xsph_wall += (self.walls.particles.psi[b] / self.rest_density) * self.kernels.poly6(r2) * -s.v
 
     @ti.func
     def _vorticity_done(self, i, s):
@@ -155,10 +165,14 @@ class PBF(Solver):
         self.v_new[i] = self.particles.v[i] + self.xsph[None] * xsph
 
     @ti.func
+    def _eta_start(self, i):
+        return self.EtaSum(w=self.omega[i].norm())
+
+    @ti.func
     def _eta_pair(self, i, j, rij, r2, s: ti.template()):
         # η = ∇|ω| at i, the direction towards the vortex centre.
         vol = self.mass / self.particles.density[j]
-        s.eta += vol * (self.omega[j].norm() - self.omega[i].norm()) * self.kernels.spiky_grad(rij, ti.sqrt(r2))
+        s.eta += vol * (self.omega[j].norm() - s.w) * self.kernels.spiky_grad(rij, ti.sqrt(r2))
 
     @ti.func
     def _eta_done(self, i, s):
@@ -176,23 +190,23 @@ class PBF(Solver):
     @ti.func
     def corrections(self):
         """Δp_i from the λ (eq. 12, 14), into dp."""
-        self.grid.for_all_neighbors(self._correction_pair, None, self.CorrectionSum, self._correction_done)
+        self.grid.for_all_neighbors(self._correction_pair, None, self._correction_start, self._correction_done)
 
     @ti.func
     def densities(self):
         self.grid.for_all_neighbors(self.density_pair, self.walls.density_wall, self.DensitySum,
-                                    self._density_done)
+                                    self._density_done, test=False)
 
     @ti.func
     def vorticity_xsph(self):
         """ω_i, and the velocities after XSPH, into v_new."""
-        self.grid.for_all_neighbors(self._vorticity_pair, self._vorticity_wall, self.VorticitySum,
-                                    self._vorticity_done)
+        self.grid.for_all_neighbors(self._vorticity_pair, self._vorticity_wall, self._vorticity_start,
+                                    self._vorticity_done, lanes=1)
 
     @ti.func
     def confine(self):
         """v = v_new plus vorticity confinement."""
-        self.grid.for_all_neighbors(self._eta_pair, None, self.EtaSum, self._eta_done)
+        self.grid.for_all_neighbors(self._eta_pair, None, self._eta_start, self._eta_done)
 
     # --- the step ------------------------------------------------------------------------------
     @ti.kernel
