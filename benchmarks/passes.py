@@ -5,8 +5,8 @@
 Each solver is built on CONFIG (default configs/dam_break_2d.toml) with `simulation.solver` set to it,
 so all start from the same particles; every pass (one Grid.for_all_neighbors sum and what its `done`
 writes) is wrapped in a kernel of its own and timed on that state, in interleaved blocks, best of
---reps. Printed: ns per particle per pass, and its ratio to the mean of muller03's two passes measured
-in the same run (the ratio does not depend on the machine).
+--reps. Printed: ns per particle per pass, and its ratios to the mean of muller03's two passes and to
+muller03's force pass, measured in the same run (the ratios do not depend on the machine as much).
 """
 import argparse
 import sys
@@ -56,12 +56,13 @@ def main():
             ti.sync()
             best[k] = min(best[k], (time.perf_counter() - t) / args.calls / n * 1e9)
     ref = sum(b for (s, _, _, _), b in zip(timed, best) if s == "muller03") / len(PASSES["muller03"])
-    print(f"{args.config} {' '.join(args.set)}: {timed[0][3]:,} particles; ns per particle per pass, "
-          f"and the ratio to muller03's mean pass ({ref:.1f} ns)")
-    print("| solver | pass | ns/particle | / muller03 pass |")
-    print("| --- | --- | --- | --- |")
+    force = best[1]
+    print(f"{args.config} {' '.join(args.set)}: {timed[0][3]:,} particles; ns per particle per pass, and "
+          f"the ratios to muller03's mean pass ({ref:.1f} ns) and to its force pass ({force:.1f} ns)")
+    print("| solver | pass | ns/particle | / muller03 mean pass | / muller03 force pass |")
+    print("| --- | --- | --- | --- | --- |")
     for (solver, name, _, _), b in zip(timed, best):
-        print(f"| {solver} | {name} | {b:.1f} | {b / ref:.2f} |")
+        print(f"| {solver} | {name} | {b:.1f} | {b / ref:.2f} | {b / force:.2f} |")
 
 
 def _kernel(func):

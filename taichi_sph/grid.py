@@ -72,8 +72,11 @@ class Grid:
         self.rank = ti.field(ti.i32, cap)  # arrival order of each slot in its cell
         self.src = ti.field(ti.i32, cap)  # sorted slot -> slot it came from
         self.scan = PrefixSum(self.num_cells)
-        # SIMD width of for_all_neighbors: about one cell's worth of particles at h = 2Δx (4 in 2D, 8 in 3D).
+        # How many particles of a cell share their candidates in for_all_neighbors (measured on 2 CPU
+        # cores): for an untested sum about one cell's worth at h = 2Δx (4 in 2D, 8 in 3D); for a
+        # tested one 4 in 2D, but 1 in 3D, where lanes would evaluate ~6x the 33 neighbours in h.
         self.lanes = 4 if dim == 2 else 8
+        self.tested_lanes = 4 if dim == 2 else 1
         # The boundary particles' grid (boundary_particles.py), whose particles for_all_neighbors
         # passes to `wall`; None without them. Its cells must be this grid's size.
         self.boundary = None
@@ -206,19 +209,20 @@ class Grid:
         values filled in: read there, they are loaded once per particle, not once per neighbour.
 
         The particles of one cell share their candidates (the slots of the 3^dim cells around it):
-        each x_j is loaded once for `lanes` particles (0: LANES) and the same arithmetic runs across
-        them, which the compiler can turn into SIMD. With `test`, a candidate that no lane has within
+        each x_j is loaded once for `lanes` particles (0: the grid's choice, below) and the same
+        arithmetic runs across them, which the compiler can turn into SIMD. With `test`, a candidate that no lane has within
         h is skipped; pair still sees candidates beyond h for the other lanes, and without `test`
         (for sums as cheap as the test, such as density) it sees them all. So each pair and wall term
         must vanish for r² ≥ h² (the kernels do; a count adds ti.select(r2 < h2, 1, 0)), and `lanes`
         and `test` change only the speed. Which is fastest depends on the pass (benchmarks/passes.py):
-        measured on 2 CPU cores, one lane for the heaviest sums, LANES for the rest.
+        lanes=0 takes `lanes` for an untested sum and `tested_lanes` for a tested one; the heaviest
+        sums (the largest structs) run fastest with one lane.
 
         Parameters read inside pair, wall and done are read inside the parallel loop (read outside
         it, Taichi re-loads them per neighbour from global temporaries, 2x slower).
         """
         x = ti.static(self.particles.x)
-        n = ti.static(lanes or self.lanes)
+        n = ti.static(lanes or (self.tested_lanes if test else self.lanes))
         for cell in range(self.num_cells):
             lo, hi = self.cell_start[cell], self.cell_start[cell + 1]
             c = self.cell_of_index(cell)
