@@ -35,7 +35,7 @@ Choices where the papers are silent or leave options:
 - Boundary particles (Akinci): they add Ψ_b W_ib to ρ_i and act as fluid at rest density carrying the
   fluid particle's own κ_i (pressure mirroring): v_i −= Δt 2κ_i/ρ_i Σ_b Ψ_b ∇W_ib; α_i counts that
   push. Without mirroring a wall cannot hold up the fluid resting on it. They also carry the weight of
-  the fluid between them and the particle (see _boundary_force_task). `boundary.friction` scales the
+  the fluid between them and the particle (see _viscosity_wall). `boundary.friction` scales the
   viscosity against them (v_b = 0).
 """
 import math
