@@ -210,13 +210,13 @@ class Grid:
 
         The particles of one cell share their candidates (the slots of the 3^dim cells around it):
         each x_j is loaded once for `lanes` particles (0: the grid's choice, below) and the same
-        arithmetic runs across them, which the compiler can turn into SIMD. With `test`, a candidate that no lane has within
-        h is skipped; pair still sees candidates beyond h for the other lanes, and without `test`
-        (for sums as cheap as the test, such as density) it sees them all. So each pair and wall term
-        must vanish for r² ≥ h² (the kernels do; a count adds ti.select(r2 < h2, 1, 0)), and `lanes`
-        and `test` change only the speed. Which is fastest depends on the pass (benchmarks/passes.py):
-        lanes=0 takes `lanes` for an untested sum and `tested_lanes` for a tested one; the heaviest
-        sums (the largest structs) run fastest with one lane.
+        arithmetic runs across them, which the compiler can turn into SIMD. With `test`, a candidate
+        that no lane has within h is skipped, but the other lanes still see it; without `test` (for
+        sums as cheap as the test, such as density) every lane sees every candidate. So each pair and
+        wall term must vanish for r² ≥ h² (the kernels do; a count adds ti.select(r2 < h2, 1, 0)),
+        and `lanes` and `test` change only the speed. lanes=0 takes the grid's `lanes` for an untested
+        sum and `tested_lanes` for a tested one; the heaviest sums (the largest structs) run fastest
+        with one lane. benchmarks/passes.py measures each pass.
 
         Parameters read inside pair, wall and done are read inside the parallel loop (read outside
         it, Taichi re-loads them per neighbour from global temporaries, 2x slower).

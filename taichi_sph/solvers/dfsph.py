@@ -125,7 +125,8 @@ class DFSPH(Solver):
     def _alpha_done(self, i, s):
         rho = self.density(s)
         grad = s.grad + s.grad_wall
-        push = s.grad + 2.0 * s.grad_wall  # how κ_i moves particle i: the boundary counts twice (mirrored κ)
+        # How κ_i moves particle i: the boundary counts twice (mirrored κ).
+        push = s.grad + 2.0 * s.grad_wall
         self.grad_b[i] = s.grad_wall
         self.particles.density[i] = rho
         self.neighbours[i] = ti.cast(s.count, ti.i32)
@@ -199,7 +200,8 @@ class DFSPH(Solver):
     @ti.func
     def compute_density_alpha(self):
         """ρ_i, the neighbour count, α_i and the boundary's Σ_b Ψ_b ∇W_ib."""
-        self.grid.for_all_neighbors(self._alpha_pair, self._alpha_wall, self.AlphaSum, self._alpha_done, lanes=1)
+        self.grid.for_all_neighbors(self._alpha_pair, self._alpha_wall, self.AlphaSum, self._alpha_done,
+                                    lanes=1)
 
     @ti.func
     def accelerations(self):
@@ -211,7 +213,8 @@ class DFSPH(Solver):
     @ti.func
     def density_rate(self):
         """Σ_j m (v_i − v_j)·∇W_ij (Dρ_i/Dt) for the current velocities, into drho."""
-        self.grid.for_all_neighbors(self._divergence_pair, None, self._divergence_start, self._divergence_done)
+        self.grid.for_all_neighbors(self._divergence_pair, None, self._divergence_start,
+                                    self._divergence_done)
 
     @ti.func
     def apply_pressure(self):

@@ -106,7 +106,8 @@ class PBF(Solver):
     @ti.func
     def _constraint_wall(self, i, b, rib, r2, s: ti.template()):
         self.walls.density_wall(i, b, rib, r2, s)
-        s.grad_wall += (self.walls.particles.psi[b] / self.rest_density) * self.kernels.spiky_grad(rib, ti.sqrt(r2))
+        psi = self.walls.particles.psi[b]
+        s.grad_wall += (psi / self.rest_density) * self.kernels.spiky_grad(rib, ti.sqrt(r2))
 
     @ti.func
     def _constraint_done(self, i, s):
@@ -147,8 +148,8 @@ class PBF(Solver):
 
     @ti.func
     def _vorticity_pair(self, i, j, rij, r2, s: ti.template()):
-        # ω_i = Σ_j V_j ∇_i W_ij × (v_j − v_i); XSPH: Σ_j V_ij (v_j − v_i) W_ij with V_ij = 2m/(ρ_i + ρ_j),
-        # symmetric, so that XSPH exchanges momentum in equal parts.
+        # ω_i = Σ_j V_j ∇_i W_ij × (v_j − v_i); XSPH: Σ_j V_ij (v_j − v_i) W_ij with
+        # V_ij = 2m/(ρ_i + ρ_j), symmetric, so that XSPH exchanges momentum in equal parts.
         rho_j = self.particles.density[j]
         dv = self.particles.v[j] - s.v
         s.omega += (self.mass / rho_j) * cross(self.kernels.spiky_grad(rij, ti.sqrt(r2)), dv)
@@ -190,7 +191,8 @@ class PBF(Solver):
     @ti.func
     def corrections(self):
         """Δp_i from the λ (eq. 12, 14), into dp."""
-        self.grid.for_all_neighbors(self._correction_pair, None, self._correction_start, self._correction_done)
+        self.grid.for_all_neighbors(self._correction_pair, None, self._correction_start,
+                                    self._correction_done)
 
     @ti.func
     def densities(self):
