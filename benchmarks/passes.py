@@ -57,7 +57,7 @@ def main():
             best[k] = min(best[k], (time.perf_counter() - t) / args.calls / n * 1e9)
     ref = sum(b for (s, _, _, _), b in zip(timed, best) if s == "muller03") / len(PASSES["muller03"])
     force = best[1]
-    print(f"{args.config} {' '.join(args.set)}: {timed[0][3]:,} particles; ns per particle per pass, and "
+    print(f"{' '.join([args.config] + args.set)}: {timed[0][3]:,} particles; ns per particle per pass, and "
           f"the ratios to muller03's mean pass ({ref:.1f} ns) and to its force pass ({force:.1f} ns)")
     print("| solver | pass | ns/particle | / muller03 mean pass | / muller03 force pass |")
     print("| --- | --- | --- | --- | --- |")
