@@ -223,26 +223,37 @@ class Grid:
         """
         x = ti.static(self.particles.x)
         n = ti.static(lanes or (self.tested_lanes if test else self.lanes))
-        for cell in range(self.num_cells):
-            lo, hi = self.cell_start[cell], self.cell_start[cell + 1]
-            c = self.cell_of_index(cell)
-            base = lo
-            while base < hi:
-                # Unused lanes repeat the cell's last particle and are not written.
-                idx = [ti.min(base + k, hi - 1) for k in ti.static(range(n))]
-                X = [x[idx[k]] for k in ti.static(range(n))]
-                begin = ti.static(_starter(start))
-                sums = [begin(idx[k]) for k in ti.static(range(n))]
-                self._lane_rows(c, idx, X, pair, sums, test)
+        begin = ti.static(_starter(start))
+        if ti.static(n == 1):
+            # One lane: a loop over the particles, not over the cells (muller03's 3D force pass ran
+            # 1.45x faster so on 2 idle cores).
+            for i in range(self.particles.n[None]):
+                xi = x[i]
+                s = begin(i)
+                self._lane_rows(self.cell_coord(xi), [i], [xi], pair, [s], test)
                 if ti.static(self._sums_walls(wall)):
-                    # Both grids have cells of size h: the boundary cells around this cell's centre
-                    # hold every boundary particle within h of its particles.
-                    centre = ti.Vector(self.lower) + (c + 0.5) * self.cell_size
-                    self.boundary._lane_rows(self.boundary.cell_coord(centre), idx, X, wall, sums, test)
-                for k in ti.static(range(n)):
-                    if base + k < hi:
-                        done(idx[k], sums[k])
-                base += n
+                    self.boundary._lane_rows(self.boundary.cell_coord(xi), [i], [xi], wall, [s], test)
+                done(i, s)
+        else:
+            for cell in range(self.num_cells):
+                lo, hi = self.cell_start[cell], self.cell_start[cell + 1]
+                c = self.cell_of_index(cell)
+                base = lo
+                while base < hi:
+                    # Unused lanes repeat the cell's last particle and are not written.
+                    idx = [ti.min(base + k, hi - 1) for k in ti.static(range(n))]
+                    X = [x[idx[k]] for k in ti.static(range(n))]
+                    sums = [begin(idx[k]) for k in ti.static(range(n))]
+                    self._lane_rows(c, idx, X, pair, sums, test)
+                    if ti.static(self._sums_walls(wall)):
+                        # Both grids have cells of size h: the boundary cells around this cell's
+                        # centre hold every boundary particle within h of its particles.
+                        centre = ti.Vector(self.lower) + (c + 0.5) * self.cell_size
+                        self.boundary._lane_rows(self.boundary.cell_coord(centre), idx, X, wall, sums, test)
+                    for k in ti.static(range(n)):
+                        if base + k < hi:
+                            done(idx[k], sums[k])
+                    base += n
 
     def _sums_walls(self, wall) -> bool:
         return wall is not None and self.boundary is not None
