@@ -7,6 +7,45 @@ sorted arrays: a neighbour query reads 3^(dim-1) contiguous slot ranges, not 3^d
 A rebuild is: count particles per cell with atomics, an exclusive prefix sum (scan.py), a scatter,
 a per-cell sort that makes the order deterministic, then a gather that reorders the particle fields so
 that neighbours sit close in memory. There is no cap on particles per cell or neighbours per particle.
+
+Every solver sums over neighbours one way, `for_all_neighbors(pair, wall, start, done)`: a pass names
+what it sums as a struct, starts it (zero, or with particle i's own values that pair reads), adds each
+neighbour's share in `pair` (and each boundary particle's in `wall`, or None), and uses the sums in
+`done`. For example a particle-separation pass (one PBF iteration: the density and λ, then the position
+correction), in a solver's kernel:
+
+    Lambda = ti.types.struct(fluid=ti.f32, wall=ti.f32, grad=vec, grad2=ti.f32)
+    Shift = ti.types.struct(dp=vec, lam=ti.f32)
+
+    @ti.func
+    def _lambda_pair(self, i, j, rij, r2, s: ti.template()):
+        self.density_pair(i, j, rij, r2, s)            # s.fluid += W(r²) (solvers/base.py)
+        g = self.kernels.spiky_grad(rij, ti.sqrt(r2))
+        s.grad += g
+        s.grad2 += g.dot(g)
+
+    @ti.func
+    def _lambda_done(self, i, s):
+        rho = self.density(s)                            # m s.fluid + s.wall
+        self.lam[i] = ...
+
+    @ti.func
+    def _shift_start(self, i):
+        return Shift(lam=self.lam[i])                    # read once, not once per neighbour
+
+    @ti.func
+    def _shift_pair(self, i, j, rij, r2, s: ti.template()):
+        s.dp += (s.lam + self.lam[j]) * self.kernels.spiky_grad(rij, ti.sqrt(r2))
+
+    @ti.kernel
+    def separate(self):
+        self.grid.build()
+        self.grid.for_all_neighbors(self._lambda_pair, self.walls.density_wall, Lambda, self._lambda_done)
+        self.grid.for_all_neighbors(self._shift_pair, None, self._shift_start, self._shift_done)
+
+Passes run one after another inside a kernel (each is a parallel loop); a pass must not write in
+`done` what its own `pair` reads. pbf.py's constraints and corrections are the full version.
+`for_each_neighbor(i, xi, task, acc)` is the plain query around any one point (tests and probes).
 """
 import math
 
@@ -33,8 +72,14 @@ class Grid:
         self.rank = ti.field(ti.i32, cap)  # arrival order of each slot in its cell
         self.src = ti.field(ti.i32, cap)  # sorted slot -> slot it came from
         self.scan = PrefixSum(self.num_cells)
-        # SIMD width of lane_sums: about one cell's worth of particles at h = 2Δx (4 in 2D, 8 in 3D).
+        # How many particles of a cell share their candidates in for_all_neighbors (measured on 2 CPU
+        # cores): for an untested sum about one cell's worth at h = 2Δx (4 in 2D, 8 in 3D); for a
+        # tested one 4 in 2D, but 1 in 3D, where lanes would evaluate ~6x the 33 neighbours in h.
         self.lanes = 4 if dim == 2 else 8
+        self.tested_lanes = 4 if dim == 2 else 1
+        # The boundary particles' grid (boundary_particles.py), whose particles for_all_neighbors
+        # passes to `wall`; None without them. Its cells must be this grid's size.
+        self.boundary = None
         # The fields that carry state from step to step, each with a buffer for the reorder; solvers
         # may add their own.
         self.carried = []
@@ -153,47 +198,97 @@ class Grid:
         return c
 
     @ti.func
-    def lane_dist2(self, X, xj):
-        """|X[k] − x_j|² for every lane k."""
-        r2 = ti.Vector.zero(ti.f32, self.lanes)
-        for a in ti.static(range(self.dim)):
-            for k in ti.static(range(self.lanes)):
-                d = X[k, a] - xj[a]
-                r2[k] += d * d
-        return r2
+    def for_all_neighbors(self, pair: ti.template(), wall: ti.template(), start: ti.template(),
+                          done: ti.template(), lanes: ti.template() = 0, test: ti.template() = True):
+        """For every live slot i: s = start(i); pair(i, j, x_i − x_j, r², s) over the slots j near i;
+        wall(i, b, x_i − x_b, r², s) over the boundary particles b near i (when `boundary` is set and
+        wall is not None); then done(i, s). Call at the top level of a kernel, after `build`.
 
-    @ti.func
-    def lane_sums(self, pair: ti.template(), out: ti.template()):
-        """out[i] = Σ_j pair(X, x_j)[k] over all slots j (any distance: pair must vanish beyond h),
-        for the particles i of each cell taken LANES at a time.
+        s is a ti.types.struct: its sums, and the values of particle i that pair reads for every
+        neighbour. start is that struct type (all zero), or a ti.func of i returning it with those
+        values filled in: read there, they are loaded once per particle, not once per neighbour.
 
-        The particles of one cell share their candidate neighbours, so each candidate x_j is loaded
-        once and compared against LANES particles at a time: the arithmetic runs across lanes and the
-        compiler turns it into SIMD. X is a LANES × dim matrix of positions (unused lanes repeat the
-        last particle and are not written). Call at the top level of a kernel, after `build`.
+        The particles of one cell share their candidates (the slots of the 3^dim cells around it):
+        each x_j is loaded once for `lanes` particles (0: the grid's choice, below) and the same
+        arithmetic runs across them, which the compiler can turn into SIMD. With `test`, a candidate
+        that no lane has within h is skipped, but the other lanes still see it; without `test` (for
+        sums as cheap as the test, such as density) every lane sees every candidate. So each pair and
+        wall term must vanish for r² ≥ h² (the kernels do; a count adds ti.select(r2 < h2, 1, 0)),
+        and `lanes` and `test` change only the speed. lanes=0 takes the grid's `lanes` for an untested
+        sum and `tested_lanes` for a tested one; the heaviest sums (the largest structs) run fastest
+        with one lane. benchmarks/passes.py measures each pass.
+
+        Parameters read inside pair, wall and done are read inside the parallel loop (read outside
+        it, Taichi re-loads them per neighbour from global temporaries, 2x slower).
         """
         x = ti.static(self.particles.x)
-        lanes = ti.static(self.lanes)
-        for cell in range(self.num_cells):
-            lo, hi = self.cell_start[cell], self.cell_start[cell + 1]
-            if lo < hi:
+        n = ti.static(lanes or (self.tested_lanes if test else self.lanes))
+        begin = ti.static(_starter(start))
+        if ti.static(n == 1):
+            # One lane: a loop over the particles, not over the cells (muller03's 3D force pass ran
+            # 1.45x faster so on 2 idle cores).
+            for i in range(self.particles.n[None]):
+                xi = x[i]
+                s = begin(i)
+                self._lane_rows(self.cell_coord(xi), [i], [xi], pair, [s], test)
+                if ti.static(self._sums_walls(wall)):
+                    self.boundary._lane_rows(self.boundary.cell_coord(xi), [i], [xi], wall, [s], test)
+                done(i, s)
+        else:
+            for cell in range(self.num_cells):
+                lo, hi = self.cell_start[cell], self.cell_start[cell + 1]
                 c = self.cell_of_index(cell)
                 base = lo
                 while base < hi:
-                    X = ti.Matrix.zero(ti.f32, lanes, self.dim)
-                    for k in ti.static(range(lanes)):
-                        p = x[ti.min(base + k, hi - 1)]
-                        for a in ti.static(range(self.dim)):
-                            X[k, a] = p[a]
-                    acc = ti.Vector.zero(ti.f32, lanes)
-                    for off in ti.static(self.row_offsets):
-                        start, end = self.row_range(c, off)
-                        for j in range(start, end):
-                            acc += pair(X, x[j])
-                    for k in ti.static(range(lanes)):
+                    # Unused lanes repeat the cell's last particle and are not written.
+                    idx = [ti.min(base + k, hi - 1) for k in ti.static(range(n))]
+                    X = [x[idx[k]] for k in ti.static(range(n))]
+                    sums = [begin(idx[k]) for k in ti.static(range(n))]
+                    self._lane_rows(c, idx, X, pair, sums, test)
+                    if ti.static(self._sums_walls(wall)):
+                        # Both grids have cells of size h: the boundary cells around this cell's
+                        # centre hold every boundary particle within h of its particles.
+                        centre = ti.Vector(self.lower) + (c + 0.5) * self.cell_size
+                        self.boundary._lane_rows(self.boundary.cell_coord(centre), idx, X, wall, sums, test)
+                    for k in ti.static(range(n)):
                         if base + k < hi:
-                            out[base + k] = acc[k]
-                    base += lanes
+                            done(idx[k], sums[k])
+                    base += n
+
+    def _sums_walls(self, wall) -> bool:
+        return wall is not None and self.boundary is not None
+
+    @ti.func
+    def _lane_rows(self, c, idx: ti.template(), X: ti.template(), task: ti.template(), sums: ti.template(),
+                   test: ti.template()):
+        """task(idx[k], j, X[k] − x_j, r², sums[k]) for every lane k and every slot j around cell c."""
+        n = ti.static(len(idx))
+        for off in ti.static(self.row_offsets):
+            start, end = self.row_range(c, off)
+            for j in range(start, end):
+                xj = self.particles.x[j]
+                rij = [X[k] - xj for k in ti.static(range(n))]
+                r2 = [rij[k].dot(rij[k]) for k in ti.static(range(n))]
+                if ti.static(test):
+                    near = r2[0]
+                    for k in ti.static(range(1, n)):
+                        near = ti.min(near, r2[k])
+                    if near >= self.h * self.h:
+                        continue  # (`continue`, not an `if` around the body: it compiles 2x faster)
+                for k in ti.static(range(n)):
+                    task(idx[k], j, rij[k], r2[k], sums[k])
+
+
+def _starter(start):
+    """for_all_neighbors' start as a function of i: a struct type starts at zero."""
+    if not isinstance(start, ti.lang.struct.StructType):
+        return start
+
+    @ti.func
+    def zero(i):
+        return start()
+
+    return zero
 
 
 def _ndrange_offsets(dims: int):

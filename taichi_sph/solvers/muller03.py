@@ -37,62 +37,56 @@ class Muller03(Solver):
         self.live.update({"fluid.stiffness": self.stiffness, "fluid.viscosity": self.viscosity})
         self.acc = ti.Vector.field(self.dim, ti.f32, particles.capacity)
         self.inv_density = ti.field(ti.f32, particles.capacity)
+        vec = ti.types.vector(self.dim, ti.f32)
+        # f: f_i per unit volume; p, v, mu: particle i's, read once (Grid.for_all_neighbors).
+        self.ForceSum = ti.types.struct(f=vec, p=ti.f32, v=vec, mu=ti.f32)
+
+    # --- neighbour sums (Grid.for_all_neighbors) ------------------------------------------------
+    @ti.func
+    def _density_done(self, i, s):
+        rho = self.density(s)
+        self.particles.density[i] = rho
+        self.inv_density[i] = 1.0 / rho
+        p = self.stiffness[None] * (rho - self.rest_density)
+        if ti.static(self.clamp_pressure):
+            p = ti.max(p, 0.0)
+        self.particles.pressure[i] = p
 
     @ti.func
-    def _density_pair(self, X, xj):
-        return self.kernels.poly6(self.grid.lane_dist2(X, xj))
+    def _force_pair(self, i, j, rij, r2, s: ti.template()):
+        ps, kern = self.particles, self.kernels
+        inv_r = ti.rsqrt(ti.max(r2, 1e-12 * kern.h2))  # j = i adds nothing
+        r = r2 * inv_r
+        pressure = -0.5 * (s.p + ps.pressure[j]) * kern.spiky_grad_scale(r, inv_r)
+        viscosity = s.mu * kern.viscosity_lap(r)
+        s.f += self.mass * self.inv_density[j] * (pressure * rij + viscosity * (ps.v[j] - s.v))
 
     @ti.func
-    def _boundary_force_task(self, i, b, rib, r2, f: ti.template()):
+    def _force_wall(self, i, b, rib, r2, s: ti.template()):
         # A boundary particle is fluid at rest density with p_i (pressure mirroring), at rest.
         psi, rho0 = self.walls.particles.psi[b], self.rest_density
         r = ti.sqrt(r2)
-        f += (-psi * self.particles.pressure[i] / rho0) * self.kernels.spiky_grad(rib, r)
-        mu = self.walls.friction[None] * self.viscosity[None]
-        f += (mu * psi * self.kernels.viscosity_lap(r) / rho0) * (-self.particles.v[i])
+        s.f += (-psi * s.p / rho0) * self.kernels.spiky_grad(rib, r)
+        mu = self.walls.friction[None] * s.mu
+        s.f += (mu * psi * self.kernels.viscosity_lap(r) / rho0) * (-s.v)
 
     @ti.func
+    def _force_start(self, i):
+        return self.ForceSum(p=self.particles.pressure[i], v=self.particles.v[i], mu=self.viscosity[None])
+
+    @ti.func
+    def _force_done(self, i, s):
+        self.acc[i] = s.f * self.inv_density[i] + self.gravity[None]
+
+    # --- the step ------------------------------------------------------------------------------
+    @ti.func
     def compute_density(self):
-        ps = self.particles
-        self.grid.lane_sums(self._density_pair, ps.density)
-        for i in range(ps.n[None]):
-            k = self.stiffness[None]
-            rho = self.mass * ps.density[i]
-            if ti.static(self.walls.has_particles):
-                rho += self.walls.particles.density(i, ps.x[i])
-            ps.density[i] = rho
-            self.inv_density[i] = 1.0 / rho
-            p = k * (rho - self.rest_density)
-            if ti.static(self.clamp_pressure):
-                p = ti.max(p, 0.0)
-            ps.pressure[i] = p
+        self.grid.for_all_neighbors(self.density_pair, self.walls.density_wall, self.DensitySum,
+                                    self._density_done, test=False)
 
     @ti.func
     def compute_acceleration(self):
-        ps, grid, kern = self.particles, self.grid, self.kernels
-        for i in range(ps.n[None]):
-            # Parameters are read inside the parallel loop: read outside it, Taichi passes them
-            # through global temporaries, re-loaded per neighbour under the distance test (2x slower).
-            g, mu = self.gravity[None], self.viscosity[None]
-            xi, vi, pi = ps.x[i], ps.v[i], ps.pressure[i]
-            f = ti.Vector.zero(ti.f32, self.dim)
-            c = grid.cell_coord(xi)
-            for off in ti.static(grid.row_offsets):
-                start, end = grid.row_range(c, off)
-                for j in range(start, end):
-                    rij = xi - ps.x[j]
-                    r2 = rij.dot(rij)
-                    if r2 >= kern.h2:
-                        continue  # (`continue`, not an `if` around the body: it compiles 2x faster)
-                    vj, pj, inv_rho_j = ps.v[j], ps.pressure[j], self.inv_density[j]
-                    inv_r = ti.rsqrt(ti.max(r2, 1e-12 * kern.h2))  # j = i adds nothing
-                    r = r2 * inv_r
-                    pressure = -0.5 * (pi + pj) * kern.spiky_grad_scale(r, inv_r)
-                    viscosity = mu * kern.viscosity_lap(r)
-                    f += self.mass * inv_rho_j * (pressure * rij + viscosity * (vj - vi))
-            if ti.static(self.walls.has_particles):
-                self.walls.particles.for_each_neighbor(i, xi, self._boundary_force_task, f)
-            self.acc[i] = f * self.inv_density[i] + g
+        self.grid.for_all_neighbors(self._force_pair, self._force_wall, self._force_start, self._force_done)
 
     @ti.func
     def integrate(self):
