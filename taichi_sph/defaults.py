@@ -183,10 +183,12 @@ def derive_dfsph(config: dict, missing: set) -> None:
 # --- flip ------------------------------------------------------------------------------------------
 # FLIP's pressure is a global solve, so its step is bound by advection alone: how many cells a particle
 # may cross per step before the transfers and the once-a-step separation miss the flow. FLIP_CFL is the
-# derived step's CFL number (v_ref Δt / h, h being the cell). Measured on the 2D dam break (10k, APIC),
-# mean compression over 3 s / worst frame: CFL 1.6 (5.6 ms) 0.59% / 1.1%, 2.4 (8.4 ms) 1.1% / 2.4%,
-# 4 (14 ms) 2.3% / 5.4%, all stable. FLIP_MAX_CFL is where the worst frame passes 5%.
-FLIP_CFL = 1.6
+# derived step's CFL number (v_ref Δt / h, h being the cell). Measured on the 2D dam break (10k, APIC,
+# 32 sweeps), mean compression over 3 s / worst frame, and simulated seconds per wall second on 2
+# cores: CFL 2.0 (7.0 ms) 0.88% / 2.2%, 1.26x; 2.4 (8.4 ms) 1.2% / 2.6%, 1.51x (over the 1% target);
+# with 48 sweeps 1.6 (5.6 ms) 0.59% / 1.5%, 0.81x. Earlier, with the drift as a velocity, 4 (14 ms) was
+# stable at 2.3% / 5.4%: FLIP_MAX_CFL is where the worst frame passes 5%.
+FLIP_CFL = 2.0
 FLIP_MAX_CFL = 4.0
 
 

@@ -190,7 +190,7 @@ PARAMS: list[Param] = [
       "`transfer = \"flip\"`: share of FLIP in the grid-to-particle transfer (the rest is PIC, which "
       "damps noise and detail)",
       lo=0.0, hi=1.0, live=True, slider=(0.0, 1.0)),
-    P("flip.pressure_iterations", "int", 48,
+    P("flip.pressure_iterations", "int", 32,
       "red-black Gauss–Seidel sweeps of the pressure solve per step (warm-started from the last step)",
       lo=1, hi=10000, live=True, slider=(8, 200)),
     P("flip.drift", "float", 0.3,

@@ -57,6 +57,7 @@ from .pbf import rest_gradient_sum
 AIR, FLUID, SOLID = 0, 1, 2
 SOR = 1.9  # over-relaxation of Gauss–Seidel; 1.9 converges a 70-cell column ~5x faster than 1.0
 SWEEPS_PER_LAUNCH = 8  # red-black sweeps unrolled in one kernel: fewer launches, bounded compile time
+RELAXATION = 0.01  # ε of the separation's λ, of S0 (pbf.relaxation's default)
 SEPARATION_MAX = 0.05  # of h: how far the density correction moves a particle per step, at most
 THETA_MIN = 0.01  # the nearest the surface may come to a fluid cell's centre, in cells (conditioning)
 MIN_GAP = 0.5  # of Δx: the separation parts any pair closer than this
@@ -119,7 +120,10 @@ class FLIP(Solver):
         self.S0 = rest_gradient_sum(dim, float(fluid["spacing"]), h, self.mass / self.rest_density)
         self.lam = ti.field(ti.f32, cap)
         self.dp = ti.Vector.field(dim, ti.f32, cap)
-        self.grad_b = ti.Vector.field(dim, ti.f32, cap)
+        self.grad_b = ti.Vector.field(dim, ti.f32, cap)  # the walls' share of ∇_i C_i (0 without)
+        vec, f32 = ti.types.vector(dim, ti.f32), ti.f32
+        self.ConstraintSum = ti.types.struct(fluid=f32, wall=f32, grad2=f32, grad=vec, grad_wall=vec)
+        self.ShiftSum = ti.types.struct(dp=vec, lam=f32)
         self.drift_v = ti.Vector.field(dim, ti.f32, cap)  # −∇q at the particle: moves it, is not kept
         # APIC: each particle's velocity gradient, one row c[a] = ∇u_a per component; it moves with
         # the particle through the grid's reorder.
@@ -194,64 +198,54 @@ class FLIP(Solver):
 
     # --- 1. separation --------------------------------------------------------------------------
     @ti.func
-    def _constraint_task(self, i, j, rij, r2, acc: ti.template()):
-        # acc: (ρ_i, Σ_j |∇_j C_i|², ∇_i C_i)
-        g = (self.mass / self.rest_density) * self.kernels.spiky_grad(rij, ti.sqrt(r2))
-        acc[0] += self.mass * self.kernels.poly6(r2)
-        acc[1] += g.dot(g)
-        for a in ti.static(range(self.dim)):
-            acc[2 + a] += g[a]
+    def _constraint_pair(self, i, j, rij, r2, s: ti.template()):
+        g = (self.mass / self.rest_density) * self.kernels.spiky_grad(rij, ti.sqrt(r2))  # ∇_j C_i
+        self.density_pair(i, j, rij, r2, s)
+        s.grad2 += g.dot(g)
+        s.grad += g
 
     @ti.func
-    def _boundary_task(self, i, b, rib, r2, acc: ti.template()):
-        psi = self.walls.particles.psi[b]
-        g = (psi / self.rest_density) * self.kernels.spiky_grad(rib, ti.sqrt(r2))
-        acc[0] += psi * self.kernels.poly6(r2)
-        for a in ti.static(range(self.dim)):
-            acc[1 + a] += g[a]
+    def _constraint_wall(self, i, b, rib, r2, s: ti.template()):
+        self.walls.density_wall(i, b, rib, r2, s)
+        s.grad_wall += (self.walls.particles.psi[b] / self.rest_density) * self.kernels.spiky_grad(rib, ti.sqrt(r2))
 
     @ti.func
-    def _correction_task(self, i, j, rij, r2, acc: ti.template()):
+    def _constraint_done(self, i, s):
+        rho = self.density(s)
+        self.particles.density[i] = rho
+        self.grad_b[i] = s.grad_wall
+        grad_i = s.grad + s.grad_wall
+        c = ti.max(rho / self.rest_density - 1.0, 0.0)  # compression only: the grid holds the rest
+        lam_max = SEPARATION_MAX * self.kernels.h / ti.sqrt(self.S0)
+        eps = RELAXATION * self.S0
+        self.lam[i] = ti.max(-self.separation[None] * c / (grad_i.dot(grad_i) + s.grad2 + eps), -lam_max)
+
+    @ti.func
+    def _shift_start(self, i):
+        return self.ShiftSum(lam=self.lam[i])
+
+    @ti.func
+    def _shift_pair(self, i, j, rij, r2, s: ti.template()):
         r = ti.sqrt(r2)
-        acc += (self.lam[i] + self.lam[j]) * (self.mass / self.rest_density) * self.kernels.spiky_grad(rij, r)
+        s.dp += (s.lam + self.lam[j]) * (self.mass / self.rest_density) * self.kernels.spiky_grad(rij, r)
         # Pairs closer than MIN_GAP Δx move apart by half the shortfall each, whatever the density:
         # in a thin sheet or a splash the density is below ρ0 and the constraint does not act, but
         # the grid gives two nearby particles the same velocity, so nothing else would part them.
-        # Particles on the same spot (clamped into one corner) part along an axis chosen by their ids.
-        gap = self.min_gap - r
-        if gap > 0 and i != j:
-            d = rij / r if r > 1e-6 * self.min_gap else \
-                ti.Vector(self.unit[0]) * (1.0 if self.particles.id[i] > self.particles.id[j] else -1.0)
-            acc += 0.5 * gap * d
+        # (j = i, at r = 0, adds nothing.)
+        s.dp += (0.5 * ti.max(self.min_gap - r, 0.0) / ti.max(r, 1e-30)) * rij
+
+    @ti.func
+    def _shift_done(self, i, s):
+        self.dp[i] = s.dp + 2.0 * self.lam[i] * self.grad_b[i]  # the walls answer with λ_i (pbf.py)
 
     @ti.func
     def separate(self):
-        ps = self.particles
-        lam_max = SEPARATION_MAX * self.kernels.h / ti.sqrt(self.S0)
-        for i in range(ps.n[None]):
-            eps, strength = 0.01 * self.S0, self.separation[None]
-            acc = ti.Vector.zero(ti.f32, 2 + self.dim)
-            self.grid.for_each_neighbor(i, ps.x[i], self._constraint_task, acc)
-            rho = acc[0]
-            grad_i = ti.Vector([acc[2 + a] for a in ti.static(range(self.dim))])
-            if ti.static(self.walls.has_particles):
-                b = ti.Vector.zero(ti.f32, 1 + self.dim)
-                self.walls.particles.for_each_neighbor(i, ps.x[i], self._boundary_task, b)
-                gb = ti.Vector([b[1 + a] for a in ti.static(range(self.dim))])
-                rho += b[0]
-                grad_i += gb
-                self.grad_b[i] = gb
-            ps.density[i] = rho
-            c = ti.max(rho / self.rest_density - 1.0, 0.0)
-            self.lam[i] = ti.max(-strength * c / (grad_i.dot(grad_i) + acc[1] + eps), -lam_max)
-        for i in range(ps.n[None]):
-            dp = ti.Vector.zero(ti.f32, self.dim)
-            self.grid.for_each_neighbor(i, ps.x[i], self._correction_task, dp)
-            if ti.static(self.walls.has_particles):
-                dp += 2.0 * self.lam[i] * self.grad_b[i]
-            self.dp[i] = dp
-        for i in range(ps.n[None]):
-            ps.x[i], _ = self.walls.apply(self._keep_off(ps.x[i] + self.dp[i]), ps.v[i])
+        self.grid.for_all_neighbors(self._constraint_pair, self._constraint_wall, self.ConstraintSum,
+                                    self._constraint_done)
+        self.grid.for_all_neighbors(self._shift_pair, None, self._shift_start, self._shift_done)
+        for i in range(self.particles.n[None]):
+            x = self.particles.x[i] + self.dp[i]
+            self.particles.x[i], _ = self.walls.apply(self._keep_off(x), self.particles.v[i])
 
     # --- 2. particles to grid -------------------------------------------------------------------
     @ti.func
@@ -463,17 +457,15 @@ class FLIP(Solver):
         self._sweeps(self.spread, self.rhs_spread)  # a local source: one launch's sweeps resolve it
         self._to_particles()
 
+    @ti.func
+    def _density_done(self, i, s):
+        self.particles.density[i] = self.density(s)
+
     @ti.kernel
     def _refresh(self):
         self.grid.build()
-        for i in range(self.particles.n[None]):
-            rho = 0.0
-            acc = ti.Vector.zero(ti.f32, 2 + self.dim)
-            self.grid.for_each_neighbor(i, self.particles.x[i], self._constraint_task, acc)
-            rho = acc[0]
-            if ti.static(self.walls.has_particles):
-                rho += self.walls.particles.density(i, self.particles.x[i])
-            self.particles.density[i] = rho
+        self.grid.for_all_neighbors(self.density_pair, self.walls.density_wall, self.DensitySum,
+                                    self._density_done)
 
     def refresh(self):
         if not self._solid_ready:
