@@ -53,12 +53,12 @@ EXPECTED = {
         "hydrostatic": 0.16,  # 0.144
     },
     # flip measured at a/20 (`taichi-sph validate --solver flip --resolution 20 --resolution 40`): the
-    # inviscid, free-slip front runs ahead from the start (fitted shift +0.32, with it 0.050) and 10%
-    # fast (dZ/dT 1.25); 0.321 at a/40, so the error does not grow (README, Validation). The tank
-    # meets the physical 2% (0.001 at D/20 and D/40).
+    # inviscid, free-slip front runs ahead from the start (fitted shift +0.30, with it 0.041) and 12%
+    # fast (dZ/dT 1.28); 0.322 at a/40, so the error does not grow (README, Validation). The tank
+    # meets the physical 2% (0.000 at D/20 and D/40).
     "flip": {
-        "front": 0.37,  # 0.335
-        "front_speed": 0.2,  # 0.10
+        "front": 0.36,  # 0.321
+        "front_speed": 0.2,  # 0.12
     },
     "dfsph": {
         "front": 0.18,  # 0.162, shift +0.15, dZ/dT +7.6%; with the shift 0.038
