@@ -102,7 +102,7 @@ class FLIP(Solver):
         self.solid = ti.field(ti.i32, **padded)  # static: the border and the obstacles
         self.pressure = ti.field(ti.f32, **padded)  # 0 wherever not fluid
         self.spread = ti.field(ti.f32, **padded)  # q: the drift compensation's potential, likewise
-        self.count = ti.field(ti.f32, res)  # particles per cell (trilinear)
+        self.count = ti.field(ti.f32, res)  # particles per cell (its faces' mean weight): the fill
         self.compression = ti.field(ti.f32, res)  # Σ max(ρ_i/ρ0 − 1, 0) over the cell's particles
         self.members = ti.field(ti.i32, res)  # particles in the cell
         self.rhs = ti.field(ti.f32, res)
@@ -130,7 +130,8 @@ class FLIP(Solver):
         self.c = [ti.Vector.field(dim, ti.f32, cap) for _ in range(dim)] if self.apic else []
         for row in self.c:
             grid.carry(row)
-        self.serial_sweeps = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
+        # On a CPU the sweeps and the scatter to the grid run serially (sweep, particles_to_grid).
+        self.serial = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
         self._solid_ready = False
 
     # --- the static solid mask ------------------------------------------------------------------
@@ -148,7 +149,6 @@ class FLIP(Solver):
         self._solid_ready = True
 
     # --- helpers --------------------------------------------------------------------------------
-
     @ti.func
     def cell_of(self, x):
         c = ti.cast(ti.floor((x - ti.Vector(self.lower)) / ti.Vector(self.dx)), ti.i32)
@@ -260,7 +260,7 @@ class FLIP(Solver):
             self.compression[I] = 0.0
             self.members[I] = 0
         # Serial on a CPU too: there the adds need no atomics (measured 10x faster on 2 busy cores).
-        ti.loop_config(serialize=self.serial_sweeps)
+        ti.loop_config(serialize=self.serial)
         for i in range(self.particles.n[None]):
             dt, g = self.dt[None], self.gravity[None]
             x, v = self.particles.x[i], self.particles.v[i]
@@ -348,7 +348,7 @@ class FLIP(Solver):
     def sweep(self, colour: ti.template(), p: ti.template(), rhs: ti.template()):
         # On a CPU one sweep over a few thousand cells costs less than waking the thread pool (4x
         # faster serial, measured on 2 cores); a GPU runs it in parallel.
-        ti.loop_config(serialize=self.serial_sweeps)
+        ti.loop_config(serialize=self.serial)
         for k in range(self.fluid_count[colour]):
             I = self.fluid_cells[colour, k]
             off = 0.0  # air and solid cells hold p = 0
