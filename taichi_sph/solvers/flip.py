@@ -52,7 +52,7 @@ import taichi as ti
 
 from ..obstacles import signed_distance
 from .base import Solver
-from .pbf import rest_gradient_sum
+from .pbf import DensityConstraint, constraint_sum, rest_gradient_sum
 
 AIR, FLUID, SOLID = 0, 1, 2
 SOR = 1.9  # over-relaxation of Gauss–Seidel; 1.9 converges a 70-cell column ~5x faster than 1.0
@@ -64,7 +64,7 @@ MIN_GAP = 0.5  # of Δx: the separation parts any pair closer than this
 
 
 @ti.data_oriented
-class FLIP(Solver):
+class FLIP(DensityConstraint, Solver):
     name = "flip"
 
     def __init__(self, particles, grid, kernels, walls, forcing, config: dict):
@@ -121,9 +121,8 @@ class FLIP(Solver):
         self.lam = ti.field(ti.f32, cap)
         self.dp = ti.Vector.field(dim, ti.f32, cap)
         self.grad_b = ti.Vector.field(dim, ti.f32, cap)  # the walls' share of ∇_i C_i (0 without)
-        vec, f32 = ti.types.vector(dim, ti.f32), ti.f32
-        self.ConstraintSum = ti.types.struct(fluid=f32, wall=f32, grad2=f32, grad=vec, grad_wall=vec)
-        self.ShiftSum = ti.types.struct(dp=vec, lam=f32)
+        self.ConstraintSum = constraint_sum(dim)
+        self.ShiftSum = ti.types.struct(dp=ti.types.vector(dim, ti.f32), lam=ti.f32)
         self.drift_v = ti.Vector.field(dim, ti.f32, cap)  # −∇q at the particle: moves it, is not kept
         # APIC: each particle's velocity gradient, one row c[a] = ∇u_a per component; it moves with
         # the particle through the grid's reorder.
@@ -198,18 +197,6 @@ class FLIP(Solver):
 
     # --- 1. separation --------------------------------------------------------------------------
     @ti.func
-    def _constraint_pair(self, i, j, rij, r2, s: ti.template()):
-        g = (self.mass / self.rest_density) * self.kernels.spiky_grad(rij, ti.sqrt(r2))  # ∇_j C_i
-        self.density_pair(i, j, rij, r2, s)
-        s.grad2 += g.dot(g)
-        s.grad += g
-
-    @ti.func
-    def _constraint_wall(self, i, b, rib, r2, s: ti.template()):
-        self.walls.density_wall(i, b, rib, r2, s)
-        s.grad_wall += (self.walls.particles.psi[b] / self.rest_density) * self.kernels.spiky_grad(rib, ti.sqrt(r2))
-
-    @ti.func
     def _constraint_done(self, i, s):
         rho = self.density(s)
         self.particles.density[i] = rho
@@ -227,7 +214,7 @@ class FLIP(Solver):
     @ti.func
     def _shift_pair(self, i, j, rij, r2, s: ti.template()):
         r = ti.sqrt(r2)
-        s.dp += (s.lam + self.lam[j]) * (self.mass / self.rest_density) * self.kernels.spiky_grad(rij, r)
+        s.dp += (s.lam + self.lam[j]) * self._grad_c(rij, r2)
         # Pairs closer than MIN_GAP Δx move apart by half the shortfall each, whatever the density:
         # in a thin sheet or a splash the density is below ρ0 and the constraint does not act, but
         # the grid gives two nearby particles the same velocity, so nothing else would part them.

@@ -48,8 +48,37 @@ from .base import Solver
 MAX_CORRECTION = 0.1  # of h: how far one λ may move a particle (about)
 
 
+class DensityConstraint:
+    """The density constraint's sums (Macklin & Müller 2013, eq. 8-11) for Grid.for_all_neighbors:
+    ρ_i, Σ_j |∇_j C_i|² and ∇_i C_i, split into the fluid's and the walls' shares. pbf's constraint
+    pass and flip's separation both sum them (into a constraint_sum struct)."""
+
+    @ti.func
+    def _grad_c(self, rij, r2):
+        """∇_j C_i = −(m/ρ0) ∇W_ij for a fluid neighbour j; the j = i term is 0."""
+        return (self.mass / self.rest_density) * self.kernels.spiky_grad(rij, ti.sqrt(r2))
+
+    @ti.func
+    def _constraint_pair(self, i, j, rij, r2, s: ti.template()):
+        g = self._grad_c(rij, r2)
+        self.density_pair(i, j, rij, r2, s)
+        s.grad2 += g.dot(g)
+        s.grad += g
+
+    @ti.func
+    def _constraint_wall(self, i, b, rib, r2, s: ti.template()):
+        self.walls.density_wall(i, b, rib, r2, s)
+        psi = self.walls.particles.psi[b]
+        s.grad_wall += (psi / self.rest_density) * self.kernels.spiky_grad(rib, ti.sqrt(r2))
+
+
+def constraint_sum(dim: int):
+    vec, f32 = ti.types.vector(dim, ti.f32), ti.f32
+    return ti.types.struct(fluid=f32, wall=f32, grad2=f32, grad=vec, grad_wall=vec)
+
+
 @ti.data_oriented
-class PBF(Solver):
+class PBF(DensityConstraint, Solver):
     name = "pbf"
 
     def __init__(self, particles, grid, kernels, walls, forcing, config: dict):
@@ -83,7 +112,7 @@ class PBF(Solver):
         self.grad_b = ti.Vector.field(dim, ti.f32, cap)  # the boundary's share of ∇_i C_i (0 without)
         vec, f32 = ti.types.vector(dim, ti.f32), ti.f32
         # What each pass sums (Grid.for_all_neighbors); fluid and wall are the density's (base.py).
-        self.ConstraintSum = ti.types.struct(fluid=f32, wall=f32, grad2=f32, grad=vec, grad_wall=vec)
+        self.ConstraintSum = constraint_sum(dim)
         # After the sums, particle i's own values that pair reads, loaded once (the _start functions).
         self.CorrectionSum = ti.types.struct(dp=vec, lam=f32, scorr=f32)
         self.VorticitySum = ti.types.struct(omega=ti.types.vector(self.omega.n, f32), xsph=vec, xsph_wall=vec,
@@ -91,24 +120,6 @@ class PBF(Solver):
         self.EtaSum = ti.types.struct(eta=vec, w=f32)
 
     # --- neighbour sums (Grid.for_all_neighbors) ------------------------------------------------
-    @ti.func
-    def _grad_c(self, rij, r2):
-        """∇_j C_i = −(m/ρ0) ∇W_ij for a fluid neighbour j; the j = i term is 0."""
-        return (self.mass / self.rest_density) * self.kernels.spiky_grad(rij, ti.sqrt(r2))
-
-    @ti.func
-    def _constraint_pair(self, i, j, rij, r2, s: ti.template()):
-        g = self._grad_c(rij, r2)
-        self.density_pair(i, j, rij, r2, s)
-        s.grad2 += g.dot(g)
-        s.grad += g
-
-    @ti.func
-    def _constraint_wall(self, i, b, rib, r2, s: ti.template()):
-        self.walls.density_wall(i, b, rib, r2, s)
-        psi = self.walls.particles.psi[b]
-        s.grad_wall += (psi / self.rest_density) * self.kernels.spiky_grad(rib, ti.sqrt(r2))
-
     @ti.func
     def _constraint_done(self, i, s):
         # Clamping λ, not Δp, keeps the corrections antisymmetric (the docstring).
