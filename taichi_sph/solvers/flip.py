@@ -16,13 +16,13 @@ Per step (one code path for 2D and 3D):
 2. Particle to grid: v += Δt (g + mouse); velocities to the faces (trilinear weights), particle
    counts to the cells; a cell is solid (outside the container, or its centre in an obstacle),
    fluid (holds a particle), or air.
-3. Projection: solve Σ_n (p_i − p_n)/Δ² = −∇·u* over the fluid cells (p = 0 in air, no
-   flux through solid faces) by red-black Gauss–Seidel with over-relaxation, warm-started from the
+3. Projection: solve Σ_n (p_i − p_n)/Δ² = −∇·u* over the fluid cells (p = 0 on the free surface,
+   no flux through solid faces) by red-black Gauss–Seidel with over-relaxation, warm-started from the
    last step's pressure; then u = u* − ∇p. Here p stands for Δt p_phys / ρ0.
 4. Grid to particles: v = flip·(v + u − u*) + (1 − flip)·u at the particle (FLIP's update blended
    with PIC's, which damps FLIP's noise), or APIC's v = u and ∇u, from the faces next to fluid only.
-5. Particles: x += Δt v with the projected v (moved with the unprojected one, they would sink by
-   g Δt² a step and pile up on the floor); the hard walls.
+5. Particles: x += Δt (v − ∇q), v the projected velocity (moved with the unprojected one, they
+   would sink by g Δt² a step and pile up on the floor), q the drift compensation's; the walls.
 
 Choices where the papers are silent (or differ):
 - Cells are h wide (h = 2Δx: 2^dim particles per cell at rest), stretched per axis so that a whole
@@ -37,7 +37,13 @@ Choices where the papers are silent (or differ):
   against a rest count, which depends on how the lattice falls on the cells (a 3D tank's cells held
   1.7 to 2.3 layers); the SPH density does not, and it is what the statistics measure.
 - The separation only pushes (compressed particles apart): a one-sided constraint, the pbf
-  `cohesion = 0` case; the grid keeps the fluid together.
+  `cohesion = 0` case; the grid keeps the fluid together. Pairs closer than MIN_GAP Δx are parted
+  whatever the density: thin sheets are below ρ0, where the constraint does not act.
+- The free surface lies where a cell's fill (particles over the rest count) falls to ½ between a
+  fluid cell and its air neighbour (the ghost-fluid method): with p = 0 at the air cell's centre a
+  tank's pressure read ρ0 g (d + Δ/2).
+- Particles keep half a spacing from the container's walls and are mirrored, not clamped, onto that
+  plane: clamped, they gathered on it and in its edges (a coarse 3D dam break: 14% compression).
 - Walls: free slip. A face between a fluid and a solid cell has zero velocity; faces inside solids do
   not take part in the transfer back. With `boundary.method = "particles"` the boundary particles
   add to the SPH density and push in the separation, as in pbf.
