@@ -2,7 +2,7 @@
 
     import taichi_sph
 
-    sim = taichi_sph.load("configs/dam_break_2d.toml", {"fluid.viscosity": 10.0})
+    sim = taichi_sph.load("configs/dam_break_2d.toml", {"fluid.spacing": 0.012})
     sim.advance_to(0.5)
     state = sim.state()                     # the arrays of final_state.npz
     sim.set("simulation.gravity", [0.0, -3.0])
