@@ -75,6 +75,10 @@ def xserver():
         proc.kill()
         skip_or_fail("Xvfb did not start")
     env = dict(os.environ, DISPLAY=f":{number}", XDG_RUNTIME_DIR=runtime_dir)
+    for _ in range(60):  # -displayfd says it listens; wait until a client is served as well
+        if subprocess.run(["xdotool", "getdisplaygeometry"], env=env, capture_output=True).returncode == 0:
+            break
+        time.sleep(0.5)
     yield env
     proc.terminate()
     proc.wait(timeout=30)
@@ -118,9 +122,31 @@ class Session:
                      "--save-state", str(self.state_path), *map(str, flags)]
         self.proc = subprocess.Popen(cmd, env=env, stdout=self.output, stderr=subprocess.STDOUT,
                                      cwd=folder)
+        if self._refused_by_x():
+            # GLFW could not reach the X server (seen once in CI, with the suite on both cores, in
+            # the first session only): a connection that failed, not the window; start it again.
+            self.output.seek(0)
+            self.output.truncate()
+            self.proc = subprocess.Popen(cmd, env=env, stdout=self.output, stderr=subprocess.STDOUT,
+                                         cwd=folder)
         self.wid = self._window()
         self.wait_frames(3)
         self.move(5, 5)  # without a window manager, keys go to the window under the pointer
+
+    def _refused_by_x(self, timeout=120) -> bool:
+        """Whether the process exits at start because GLFW cannot connect to the X server; False as
+        soon as its window appears or it runs on."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self.proc.poll() is not None:
+                self.output.seek(0)
+                return "cannot initialize GLFW" in self.output.read()
+            found = subprocess.run(["xdotool", "search", "--name", "taichi-sph"], env=self.env,
+                                   capture_output=True, text=True).stdout.split()
+            if found:
+                return False
+            time.sleep(0.5)
+        return False
 
     def _window(self, timeout=300) -> str:
         deadline = time.monotonic() + timeout
