@@ -120,37 +120,34 @@ class Session:
         self.output = open(folder / f"{name}.out", "w+")
         cmd = CLI + ["view", str(scene), "--substeps", str(SUBSTEPS), "--record-input", str(self.log),
                      "--save-state", str(self.state_path), *map(str, flags)]
-        self.proc = subprocess.Popen(cmd, env=env, stdout=self.output, stderr=subprocess.STDOUT,
-                                     cwd=folder)
-        if self._refused_by_x():
-            # GLFW could not reach the X server (seen once in CI, with the suite on both cores, in
-            # the first session only): a connection that failed, not the window; start it again.
-            self.output.seek(0)
-            self.output.truncate()
-            self.proc = subprocess.Popen(cmd, env=env, stdout=self.output, stderr=subprocess.STDOUT,
-                                         cwd=folder)
+        self.cmd, self.folder = cmd, folder
+        self._launch()
         self.wid = self._window()
         self.wait_frames(3)
         self.move(5, 5)  # without a window manager, keys go to the window under the pointer
 
-    def _refused_by_x(self, timeout=120) -> bool:
-        """Whether the process exits at start because GLFW cannot connect to the X server; False as
-        soon as its window appears or it runs on."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if self.proc.poll() is not None:
-                self.output.seek(0)
-                return "cannot initialize GLFW" in self.output.read()
-            found = subprocess.run(["xdotool", "search", "--name", "taichi-sph"], env=self.env,
-                                   capture_output=True, text=True).stdout.split()
-            if found:
-                return False
-            time.sleep(0.5)
-        return False
+    def _launch(self):
+        self.output.seek(0)
+        self.output.truncate()
+        self.proc = subprocess.Popen(self.cmd, env=self.env, stdout=self.output, stderr=subprocess.STDOUT,
+                                     cwd=self.folder)
+
+    def _refused_by_x(self) -> bool:
+        """Whether the process ended because GLFW could not connect to the X server. (The file's
+        offset is the child's too: it is moved only once the child is gone.)"""
+        if self.proc.poll() is None:
+            return False
+        self.output.seek(0)
+        return "cannot initialize GLFW" in self.output.read()
 
     def _window(self, timeout=300) -> str:
-        deadline = time.monotonic() + timeout
+        deadline, retried = time.monotonic() + timeout, False
         while time.monotonic() < deadline:
+            if not retried and self._refused_by_x():
+                # GLFW could not reach the X server (seen once in CI, with the suite on both cores,
+                # in the first session only): a connection that failed, not the window; start again.
+                retried = True
+                self._launch()
             self._alive()
             found = subprocess.run(["xdotool", "search", "--name", "taichi-sph"], env=self.env,
                                    capture_output=True, text=True).stdout.split()
