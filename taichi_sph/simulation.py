@@ -64,9 +64,18 @@ class Simulation:
     def reset(self):
         self.particles.set_state(*self.initial)
         self.emitters.reset()
+        self.solver.reset()
         self.solver.refresh()
         self.step_count = 0
         self.time = 0.0
+        self._observed = True  # particles.density is of the current positions
+
+    def observe(self):
+        """Bring the density up to date with the positions, where the solver's step does not (flip):
+        before statistics, states and frames. Idempotent between steps."""
+        if not self._observed:
+            self.solver.refresh()
+            self._observed = True
 
     def advance(self, steps: int = 1):
         """Take `steps` solver steps; `time` adds up the step each one actually took."""
@@ -77,8 +86,10 @@ class Simulation:
                 dt = float(self.solver.dt[None])
             self.step_count += 1
             self.time += dt
+            self._observed = self.solver.density_in_step
             if self.emitters.emit(self.time, dt):
                 self.solver.refresh()  # the new particles need densities (and a place in the grid)
+                self._observed = True
 
     def advance_to(self, t: float, last_step: int | None = None):
         """Step until `time` is t, or until step `last_step` if that comes first. An adaptive solver is
@@ -104,6 +115,7 @@ class Simulation:
         return list(self.solver.stats_columns) + (["particles"] if self.emitters.count else [])
 
     def stats(self) -> dict:
+        self.observe()
         stats = self.diagnostics.compute()
         stats.update(self.solver.stats())
         if self.emitters.count:
@@ -139,6 +151,7 @@ class Simulation:
 
     def state(self) -> dict:
         """Host arrays in particle-id order, plus the time and step (the NPZ layout of docs/cli.md)."""
+        self.observe()
         out = self.particles.state()
         out["time"] = np.float64(self.time)
         out["step"] = np.int64(self.step_count)

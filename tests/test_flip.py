@@ -101,4 +101,32 @@ def test_a_tank_at_rest_has_the_hydrostatic_pressure(spacing):
     # p = 0 on the surface itself, not half a cell above it (the ghost-fluid surface fraction).
     assert np.abs(p[interior] / (1000.0 * 9.81 * (depth - y[interior])) - 1.0).max() < 0.02
     assert frames[-1]["mean_density_error"] <= 0.01
-    assert frames[-1]["max_speed"] < 0.05 * math.sqrt(9.81 * depth)  # at rest
+    # At rest, surface particles included, from the first frame on (0.2 s): a tank that boils from
+    # round-off (the drift compensation without its dead band: +2.5% energy in 1 s) fails here.
+    assert max(f["max_speed"] for f in frames) < 0.01 * math.sqrt(9.81 * depth)
+
+
+def test_a_saved_state_carries_the_density_of_its_positions():
+    """flip's step sums densities before it moves the particles; a state, its statistics and its
+    frames must read those of the positions they show (Simulation.observe)."""
+    from taichi_sph import lattice
+
+    raw = scene(2, [{"lower": [0.0, 0.0], "upper": [0.3, 0.6]}], simulation__solver="flip",
+                fluid__spacing=0.02, domain__upper=[1.0, 0.8])
+    sim = Simulation(resolve(raw, source="<test>"))
+    sim.advance(40)  # the column is collapsing: each step moves particles by ~1/10 of h
+    state = sim.state()
+    h = sim.config["fluid"]["smoothing_radius"]
+    w = lattice.poly6_host(2, h)
+    r = np.linalg.norm(state["x"][:, None, :] - state["x"][None, :, :], axis=-1)
+    brute = sim.solver.mass * np.where(r < h, w(r), 0.0).sum(axis=1)  # reflecting walls: fluid only
+    error = np.abs(state["density"] / brute - 1.0)
+    assert np.percentile(error, 99) < 0.01, np.percentile(error, 99)
+    # The control: the density the step summed, before it moved the particles, is a step old.
+    sim.advance(1)
+    stale = sim.particles.density.to_numpy()[: sim.n]
+    order = np.argsort(sim.particles.id.to_numpy()[: sim.n])
+    x = sim.particles.x.to_numpy()[: sim.n][order]
+    r = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=-1)
+    brute = sim.solver.mass * np.where(r < h, w(r), 0.0).sum(axis=1)
+    assert np.percentile(np.abs(stale[order] / brute - 1.0), 99) > 0.01

@@ -209,8 +209,9 @@ PARAMS: list[Param] = [
       "moved apart per step, by a displacement that is not kept as velocity (over 0.5 it overshoots)",
       lo=0.0, hi=1.0, live=True, slider=(0.0, 0.6)),
     P("flip.separation", "float", 1.0,
-      "strength of the particle separation (a compression-only PBF correction) each step: it keeps "
-      "particles evenly spread within cells", lo=0.0, hi=1.0, live=True, slider=(0.0, 1.0)),
+      "the part of the overlap of particles closer than their rest spacing that the separation "
+      "removes each step: it keeps particles evenly spread within cells", lo=0.0, hi=1.0, live=True,
+      slider=(0.0, 1.0)),
     # --- [[block]] --------------------------------------------------------------------------
     P("block.lower", "vector", None, "lower corner of a box of fluid", "m", length="dim",
       required=True),

@@ -214,6 +214,8 @@ class ParticleView:
 
     def update(self, color_by: str | None = None):
         field = color_by or self.color_by
+        if field == "density" or self.style == "surface":  # both read the density (flip's is lazy)
+            self.sim.observe()
         hi = 1.0
         if field != "none":
             hi = self.ranges[field].update(self.scale_top(field))

@@ -31,6 +31,9 @@ class Solver:
     name = ""
     adaptive = False  # True: step() chooses its own dt (read back after each step)
     stats_columns = ()  # what stats() returns, as extra stats.csv columns
+    # False: step() leaves particles.density as it was (not of the positions it moves to); Simulation
+    # then calls refresh() before anything reads the density (statistics, states, frames).
+    density_in_step = True
 
     def __init__(self, particles, grid, kernels, boundary, forcing, config: dict):
         self.particles = particles
@@ -69,6 +72,9 @@ class Solver:
     def step(self):
         """Advance one time step."""
         raise NotImplementedError
+
+    def reset(self):
+        """The scene was reset to its initial state: forget what the last steps left (warm starts)."""
 
     def refresh(self):
         """Recompute density and pressure for the current positions, without moving anything."""

@@ -9,20 +9,28 @@ thousand cells instead of ten thousand particles with twenty neighbours each. Th
 by advection (CFL), not by sound or by the solver's reach.
 
 Per step (one code path for 2D and 3D):
-1. Separation: one position-based density correction (Macklin & Müller 2013's λ, compression only)
-   on the SPH grid, which also gives every particle its SPH density (for the statistics, the
-   colours and the boundary particles). The grid's velocities cannot see how particles are spread
-   within a cell; without it they clump in lines and leave holes.
+1. Separation: pairs of particles closer than the rest spacing Δx are pushed apart (each by half
+   the shortfall, summed over its neighbours: one pass on the SPH grid, as Ten Minute Physics' FLIP
+   does on a grid of its own), and the same pass sums each particle's SPH density, which the drift
+   compensation reads. The grid's velocities cannot see how particles are spread within a cell;
+   without it they clump in lines and leave holes.
 2. Particle to grid: v += Δt (g + mouse); velocities to the faces (trilinear weights), the
    particles' squares to the cells (the fill); a cell is solid (outside the container, or its
    centre in an obstacle), fluid (filled at least half), or air.
 3. Projection: solve Σ_n (p_i − p_n)/Δ² = −∇·u* over the fluid cells (p = 0 on the free surface,
    no flux through solid faces) by red-black Gauss–Seidel with over-relaxation, warm-started from the
-   last step's pressure; then u = u* − ∇p. Here p stands for Δt p_phys / ρ0.
+   last step's pressure (the first step after a reset, with none, sweeps COLD_START times as often:
+   else a resting tank is set moving by the residual, and rises by 0.1%); then u = u* − ∇p. Here p
+   stands for Δt p_phys / ρ0.
 4. Grid to particles: v = flip·(v + u − u*) + (1 − flip)·u at the particle (FLIP's update blended
    with PIC's, which damps FLIP's noise), or APIC's v = u and ∇u, from the faces next to fluid only.
-5. Particles: x += Δt (v − ∇q), v the projected velocity (moved with the unprojected one, they
-   would sink by g Δt² a step and pile up on the floor), q the drift compensation's; the walls.
+5. Particles: x += Δt (u(x + ½Δt v) − ∇q): the midpoint rule through the projected grid velocity u
+   (moved with the unprojected one, they would sink by g Δt² a step and pile up on the floor), q the
+   drift compensation's; the walls.
+
+The step never leaves the density of the positions it moves to (`density_in_step = False`):
+Simulation asks refresh() for it where something reads it (statistics, states, frames coloured by
+it), so a saved state's density is that of its positions.
 
 Choices where the papers are silent (or differ):
 - Cells are h wide (h = 2Δx: 2^dim particles per cell at rest), stretched per axis so that a whole
@@ -33,12 +41,28 @@ Choices where the papers are silent (or differ):
   warm-started), and particles move by Δt (−∇q) on top of their velocity. As a target divergence of
   the pressure solve itself (Ten Minute Physics' way) the push became velocity and stayed: the dam
   break gained 6–9% energy at the impact; as a displacement its energy only falls. A cell's
-  compression is its particles' mean SPH compression max(ρ_i/ρ0 − 1, 0), not a particle count
-  against a rest count, which depends on how the lattice falls on the cells (a 3D tank's cells held
-  1.7 to 2.3 layers); the SPH density does not, and it is what the statistics measure.
-- The separation only pushes (compressed particles apart): a one-sided constraint, the pbf
-  `cohesion = 0` case; the grid keeps the fluid together. Pairs closer than MIN_GAP Δx are parted
-  whatever the density: thin sheets are below ρ0, where the constraint does not act.
+  compression is its particles' mean SPH compression max(ρ_i/ρ0 − 1, 0) (summed in the separation's
+  pass, before it moves them), not a particle count against a rest count, which depends on how the
+  lattice falls on the cells (a 3D tank's cells held 1.7 to 2.3 layers). Nor the cell's fill above
+  1, measured: the fill sees a cell-to-cell checkerboard that the SPH sum smooths away, and pushing
+  only where it is above 1 expanded a resting tank (+6% energy in 1 s).
+- The separation only pushes, and only pairs closer than GAP = 0.95 Δx: a fluid at rest is not
+  moved, and the grid keeps the fluid together. Measured on the demo (10k, 2D, 3 s, mean /
+  worst-frame SPH compression, reflecting walls and boundary particles): a gap of 0.9 Δx 0.64-0.75%
+  / 1.8-2.9%, 0.95 Δx 0.47-0.57% / 1.1-1.5%. At exactly Δx (0.36-0.44% / 1.0-1.6%) every pair of
+  the rest lattice sits on the push's threshold: round-off then grew 2-3x a step at a front, and
+  CPU and Vulkan runs parted by 15% of a spacing in 20 steps (at 0.95 Δx: 0.4-0.7%). It replaced a
+  PBF density constraint (two neighbour passes, 62% of the step; 0.88% / 2.2% at the same CFL), and
+  holds particles apart in thin sheets too, where ρ < ρ0 and the constraint did not act. A boundary
+  particle lies where a fluid particle's mirror image in the wall would, and pushes as that image
+  would.
+- The drift compensation ignores compression below DEAD_BAND (0.2%): a rest lattice is the SPH
+  density's minimum, so any round-off raises it somewhere, and pushing that apart disturbs the
+  lattice further: a resting tank's energy grew from round-off to +2.5% in 1 s (the PBF constraint,
+  which pulled particles back towards the lattice, had hidden this).
+- Advection by the midpoint rule: at a CFL of 2.5 the straight line along v (the same step otherwise)
+  gave 1.0% / 3.4%, the midpoint 0.7% / 3.4%; its second velocity sample costs about a tenth of
+  the step.
 - Fill and free surface: each particle stands for a square (cube) Δx wide, and a cell's fill is the
   part of it those squares cover (their exact overlaps, at most 2^dim cells each), so a rest
   lattice fills its cells exactly wherever the cell faces fall. A cell is fluid where its fill is at
@@ -51,7 +75,7 @@ Choices where the papers are silent (or differ):
   plane: clamped, they gathered on it and in its edges (a coarse 3D dam break: 14% compression).
 - Walls: free slip. A face between a fluid and a solid cell has zero velocity; faces inside solids do
   not take part in the transfer back. With `boundary.method = "particles"` the boundary particles
-  add to the SPH density and push in the separation, as in pbf.
+  add to the SPH density and push in the separation.
 - Pressure: p_phys = ρ0 p / Δt, interpolated from the cell centres to the particle (its hydrostatic
   profile is tested).
 - Viscosity: none beyond PIC's share (the fluid is water-like; `fluid.viscosity` is not read).
@@ -63,19 +87,18 @@ import taichi as ti
 
 from ..geometry import signed_distance
 from .base import Solver
-from .pbf import DensityConstraint, constraint_sum, rest_gradient_sum
 
 AIR, FLUID, SOLID = 0, 1, 2
 SOR = 1.9  # over-relaxation of Gauss–Seidel; 1.9 converges a 70-cell column ~5x faster than 1.0
 SWEEPS_PER_LAUNCH = 8  # red-black sweeps unrolled in one kernel: fewer launches, bounded compile time
-RELAXATION = 0.01  # ε of the separation's λ, of S0 (pbf.relaxation's default)
-SEPARATION_MAX = 0.05  # of h: how far the density correction moves a particle per step, at most
+DEAD_BAND = 0.002  # compression below this is not pushed back by the drift compensation (see above)
+COLD_START = 8  # times the sweeps, in the first step after a reset
 THETA_MIN = 0.01  # the nearest the surface may come to a fluid cell's centre, in cells (conditioning)
-MIN_GAP = 0.5  # of Δx: the separation parts any pair closer than this
+GAP = 0.95  # of Δx: the separation parts pairs closer than this
 
 
 @ti.data_oriented
-class FLIP(DensityConstraint, Solver):
+class FLIP(Solver):
     name = "flip"
 
     def __init__(self, particles, grid, kernels, boundary, forcing, config: dict):
@@ -93,6 +116,8 @@ class FLIP(DensityConstraint, Solver):
         self.keep_hi = [float(b) - self.radius for b in dom["upper"]]
         self.rest_count = float(np.prod([d / float(fluid["spacing"]) for d in self.dx]))
         self.config = config
+        self.has_obstacles = len(config["obstacle"]) > 0
+        self.dx_min = min(self.dx)
         self.apic = config["flip"]["transfer"] == "apic"
         self.flip_ratio = ti.field(ti.f32, ())
         self.iterations = ti.field(ti.i32, ())
@@ -127,23 +152,23 @@ class FLIP(DensityConstraint, Solver):
         # Fluid cells by colour (red-black): compact lists, so a sweep visits only the fluid.
         self.fluid_cells = ti.Vector.field(dim, ti.i32, (2, math.prod(self.res)))
         self.fluid_count = ti.field(ti.i32, 2)
-        # The separation (a one-sided PBF step): λ and the boundary's share of ∇C_i.
-        self.min_gap = MIN_GAP * float(fluid["spacing"])
-        self.S0 = rest_gradient_sum(dim, float(fluid["spacing"]), h, self.mass / self.rest_density)
-        self.lam = ti.field(ti.f32, cap)
+        # The separation: each particle's push from its too-close neighbours.
+        self.gap = GAP * float(fluid["spacing"])
         self.dp = ti.Vector.field(dim, ti.f32, cap)
-        self.grad_b = ti.Vector.field(dim, ti.f32, cap)  # the walls' share of ∇_i C_i (0 without)
-        self.ConstraintSum = constraint_sum(dim)
-        self.ShiftSum = ti.types.struct(dp=ti.types.vector(dim, ti.f32), lam=ti.f32)
+        self.Push = ti.types.struct(dp=ti.types.vector(dim, ti.f32), fluid=ti.f32, wall=ti.f32)
         self.drift_v = ti.Vector.field(dim, ti.f32, cap)  # −∇q at the particle: moves it, is not kept
         # APIC: each particle's velocity gradient, one row c[a] = ∇u_a per component; it moves with
         # the particle through the grid's reorder.
         self.c = [ti.Vector.field(dim, ti.f32, cap) for _ in range(dim)] if self.apic else []
         for row in self.c:
             grid.carry(row)
+        # The pressure is the grid's, sampled by the transfer back; refresh() reorders the particles
+        # between steps (its own rebuild), which must not part a particle from its pressure.
+        grid.carry(particles.pressure)
         # On a CPU the sweeps and the scatter to the grid run serially (sweep, particles_to_grid).
         self.serial = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
         self._solid_ready = False
+        self._cold = True  # the pressure holds no last step's solve
 
     # --- the static solid mask ------------------------------------------------------------------
     def _init_solid(self):
@@ -229,44 +254,48 @@ class FLIP(DensityConstraint, Solver):
     def advect(self):
         for i in range(self.particles.n[None]):
             x, v = self.particles.x[i], self.particles.v[i]
-            x += self.dt[None] * (v + self.drift_v[i])
-            self.particles.x[i], self.particles.v[i] = self.boundary.apply(self._keep_off(x), v)
+            dt, drift = self.dt[None], self.drift_v[i]
+            # Midpoint (RK2) through the projected grid velocity: a straight line along v leaves a curved
+            # streamline by O(Δt²) a step, which at several cells a step compresses the flow.
+            move = dt * (self.grid_velocity(x + 0.5 * dt * (v + drift), v) + drift)
+            pieces = 1
+            if ti.static(self.has_obstacles):
+                # An obstacle is a hard wall tested where a move ends, and a step may cross several
+                # cells: a move is taken in pieces of at most half a cell, so none skips through a
+                # thin obstacle (the container's walls are mirrored at any distance).
+                pieces = ti.max(1, ti.cast(ti.ceil(move.norm() / (0.5 * self.dx_min)), ti.i32))
+            for _ in range(pieces):
+                x, v = self.boundary.apply(self._keep_off(x + move / pieces), v)
+            self.particles.x[i], self.particles.v[i] = x, v
 
     # --- 1. separation --------------------------------------------------------------------------
     @ti.func
-    def _constraint_done(self, i, s):
-        rho = self.density(s)
-        self.particles.density[i] = rho
-        self.grad_b[i] = s.grad_wall
-        grad_i = s.grad + s.grad_wall
-        c = ti.max(rho / self.rest_density - 1.0, 0.0)  # compression only: the grid holds the rest
-        lam_max = SEPARATION_MAX * self.kernels.h / ti.sqrt(self.S0)
-        eps = RELAXATION * self.S0
-        self.lam[i] = ti.max(-self.separation[None] * c / (grad_i.dot(grad_i) + s.grad2 + eps), -lam_max)
-
-    @ti.func
-    def _shift_start(self, i):
-        return self.ShiftSum(lam=self.lam[i])
-
-    @ti.func
-    def _shift_pair(self, i, j, rij, r2, s: ti.template()):
+    def _push(self, rij, r2):
+        """Half the shortfall of a pair closer than the gap, along x_i − x_j (0 for j = i, at r = 0)."""
         r = ti.sqrt(r2)
-        s.dp += (s.lam + self.lam[j]) * self._grad_c(rij, r2)
-        # Pairs closer than MIN_GAP Δx move apart by half the shortfall each, whatever the density:
-        # in a thin sheet or a splash the density is below ρ0 and the constraint does not act, but
-        # the grid gives two nearby particles the same velocity, so nothing else would part them.
-        # (j = i, at r = 0, adds nothing.)
-        s.dp += (0.5 * ti.max(self.min_gap - r, 0.0) / ti.max(r, 1e-30)) * rij
+        return (0.5 * ti.max(self.gap - r, 0.0) / ti.max(r, 1e-30)) * rij
 
     @ti.func
-    def _shift_done(self, i, s):
-        self.dp[i] = s.dp + 2.0 * self.lam[i] * self.grad_b[i]  # the walls answer with λ_i (pbf.py)
+    def _push_pair(self, i, j, rij, r2, s: ti.template()):
+        self.density_pair(i, j, rij, r2, s)
+        s.dp += self._push(rij, r2)
+
+    @ti.func
+    def _push_wall(self, i, b, rib, r2, s: ti.template()):
+        # A boundary particle lies where the fluid's mirror image in the wall would (Δx/2 behind it):
+        # it pushes as that image would, with the image's half of the move.
+        self.boundary.density_wall(i, b, rib, r2, s)
+        s.dp += self._push(rib, r2)
+
+    @ti.func
+    def _push_done(self, i, s):
+        self.particles.density[i] = self.density(s)
+        dp = self.separation[None] * s.dp
+        self.dp[i] = dp * ti.min(1.0, 0.5 * self.gap / ti.max(dp.norm(), 1e-30))
 
     @ti.func
     def separate(self):
-        self.grid.for_all_neighbors(self._constraint_pair, self._constraint_wall, self.ConstraintSum,
-                                    self._constraint_done)
-        self.grid.for_all_neighbors(self._shift_pair, None, self._shift_start, self._shift_done)
+        self.grid.for_all_neighbors(self._push_pair, self._push_wall, self.Push, self._push_done)
         for i in range(self.particles.n[None]):
             x = self.particles.x[i] + self.dp[i]
             self.particles.x[i], _ = self.boundary.apply(self._keep_off(x), self.particles.v[i])
@@ -280,10 +309,10 @@ class FLIP(DensityConstraint, Solver):
                 self.weight[a][I] = 0.0
         for I in ti.grouped(self.cell_type):
             self.cell_type[I] = self.solid[I]
-        for I in ti.grouped(self.compression):
+        for I in ti.grouped(self.fill):
+            self.fill[I] = 0.0
             self.compression[I] = 0.0
             self.members[I] = 0
-            self.fill[I] = 0.0
         # Serial on a CPU too: there the adds need no atomics (measured 10x faster on 2 busy cores).
         ti.loop_config(serialize=self.serial)
         for i in range(self.particles.n[None]):
@@ -302,7 +331,7 @@ class FLIP(DensityConstraint, Solver):
                     self.weight[a][base + off] += w
             c = self.cell_of(x)
             self.deposit_fill(x, c)
-            self.compression[c] += ti.max(self.particles.density[i] / self.rest_density - 1.0, 0.0)
+            self.compression[c] += ti.max(self.particles.density[i] / self.rest_density - 1.0 - DEAD_BAND, 0.0)
             self.members[c] += 1
         for I in ti.grouped(self.fill):
             if self.cell_type[I] == AIR and self.fill[I] >= 0.5:
@@ -327,9 +356,8 @@ class FLIP(DensityConstraint, Solver):
                 div = 0.0
                 for a in ti.static(range(self.dim)):
                     div += (self.u[a][I + ti.Vector(self.unit[a])] - self.u[a][I]) / self.dx[a]
-                compression = self.compression[I] / ti.max(self.members[I], 1)
                 self.rhs[I] = -div
-                self.rhs_spread[I] = self.drift[None] * compression / self.dt[None]
+                self.rhs_spread[I] = self.drift[None] * self.compression[I] / ti.max(self.members[I], 1) / self.dt[None]
                 # Not warm-started: q answers this step's compression only (a source's potential
                 # reaches the whole fluid, and carried over it piles up: 10x in 0.3 s).
                 self.spread[I] = 0.0
@@ -414,6 +442,21 @@ class FLIP(DensityConstraint, Solver):
         return self.cell_type[I - ti.Vector(self.unit[a])] == FLUID or self.cell_type[I] == FLUID
 
     @ti.func
+    def grid_velocity(self, x, v):
+        """The projected grid velocity at x, faces that do not border the fluid counting as v: so it
+        is v away from the fluid and changes smoothly at its edge (normalised over the faces next to
+        fluid, a particle at a front switched between a face's velocity and its own, and CPU and GPU
+        runs parted by 15% of a spacing in 20 steps)."""
+        out = v
+        for a in ti.static(range(self.dim)):
+            base, frac = self._face_stencil(x, a)
+            for off in ti.grouped(ti.ndrange(*([2] * self.dim))):
+                I = base + off
+                if self._valid(I, a):
+                    out[a] += self._corner_weight(frac, off) * (self.u[a][I] - v[a])
+        return out
+
+    @ti.func
     def grid_to_particles(self):
         for i in range(self.particles.n[None]):
             flip = self.flip_ratio[None]
@@ -473,10 +516,21 @@ class FLIP(DensityConstraint, Solver):
         if not self._solid_ready:
             self._init_solid()
         self._to_grid()
-        for _ in range(max(1, math.ceil(int(self.iterations[None]) / SWEEPS_PER_LAUNCH))):
+        # The first step after a reset has no last step's pressure to start from: it solves to the
+        # hydrostatic profile (a deep column needs ~its depth in cells of sweeps), so that a fluid at
+        # rest is not set moving by the solve's residual.
+        sweeps = int(self.iterations[None]) * (COLD_START if self._cold else 1)
+        self._cold = False
+        for _ in range(max(1, math.ceil(sweeps / SWEEPS_PER_LAUNCH))):
             self._sweeps(self.pressure, self.rhs)
         self._sweeps(self.spread, self.rhs_spread)  # a local source: one launch's sweeps resolve it
         self._to_particles()
+
+    def reset(self):
+        self.pressure.fill(0.0)
+        self._cold = True
+
+    density_in_step = False  # the step never sums densities: refresh() does, for what reads them
 
     @ti.kernel
     def _refresh(self):

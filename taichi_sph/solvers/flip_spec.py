@@ -5,16 +5,17 @@ its only viscosity) and no wall friction (its walls are free-slip).
 FLIP's pressure is a global solve, so its step is bound by advection alone: how many cells a particle
 may cross per step before the transfers and the once-a-step separation miss the flow. FLIP_CFL is the
 derived step's CFL number (v_ref Δt / h, h being the cell). Measured on the 2D dam break (10k, APIC,
-32 sweeps), mean compression over 3 s / worst frame, and simulated seconds per wall second on 2
-cores: CFL 2.0 (7.0 ms) 0.88% / 2.2%, 1.26x; 2.4 (8.4 ms) 1.2% / 2.6%, 1.51x (over the 1% target);
-with 48 sweeps 1.6 (5.6 ms) 0.59% / 1.5%, 0.81x. Earlier, with the drift as a velocity, 4 (14 ms) was
-stable at 2.3% / 5.4%: FLIP_MAX_CFL is where the worst frame passes 5%.
+32 sweeps, midpoint advection), mean SPH compression over 3 s / worst frame, reflecting walls and
+boundary particles, each step run at nearby lengths too (the flow is chaotic: a step 1% longer is
+another run): CFL 2.0 (7.0 ms) 0.47-0.57% / 1.1-1.5%. With the separation's gap at Δx: 2.0
+0.34-0.44% / 1.0-1.6%; 2.25 (7.9 ms) 0.51-1.19% / 1.6-2.6% (over the 1% target in one run of
+three); 3.0 (10.5 ms) 1.2-2.8% / 4.5-12.8%. FLIP_MAX_CFL is where the worst frame passes 5%.
 """
 from ..config.scales import advective_bound, reference_speed, round_sig
 from .spec import SolverSpec
 
 FLIP_CFL = 2.0
-FLIP_MAX_CFL = 4.0
+FLIP_MAX_CFL = 3.0
 
 
 def stability_bound(config: dict) -> tuple[float, str]:
