@@ -23,4 +23,5 @@ class SolverSpec:
 
     def solver_class(self):
         """The Taichi solver (importing it starts Taichi)."""
-        return getattr(importlib.import_module(f"taichi_sph.solvers.{self.name}"), self.cls)
+        # Relative: benchmarks/ab.py loads two copies of the package side by side, each its own solvers.
+        return getattr(importlib.import_module(f".{self.name}", __package__), self.cls)
