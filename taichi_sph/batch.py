@@ -36,9 +36,10 @@ from .config.keys import BY_KEY, SOLVER_NAMES, format_value, unread
 from .config.limits import MAX_RUNS
 from .errors import UserError
 from .io import files
+from .io import outdir
 from .io.outdir import OutputDir, check_name, open_file
 from .progress import Progress
-from .runner import StopRequests
+from .runner import RUN_FILES, StopRequests
 
 SWEEP_KEYS = ("base", "set", "sweep")
 POLL_SECONDS = 0.2
@@ -190,32 +191,29 @@ def is_done(run: Run, out: str) -> bool:
 
 
 def batch(path: str, out: str | None, jobs: int = 1, shard: str | None = None, arch: str | None = None,
-          quiet: bool = False) -> int:
-    if jobs < 1:
+          quiet: bool = False, overwrite: bool = False) -> int:
+    """`overwrite` (--overwrite): the sweep's folder and its runs' replace what stands under the names
+    they write, whoever wrote it; without it, a name there that no run of ours wrote is refused."""
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise UserError(f"expected a positive number of worker processes, got {jobs}", source="--jobs")
     shard_index, shard_count = parse_shard(shard)
     sweep = load_sweep(path)
     if sweep.warning:
         print(f"warning: {sweep.warning}", file=sys.stderr)
-    default_root = None if out else "output"
-    out = out or os.path.join("output", Path(path).stem)
-    # The sweep's folder keeps its runs (a sweep resumes); each run's worker owns its own folder.
-    with OutputDir(out, ("summary.csv",), default_root=default_root, clear=False, marker=_sweep_folder):
-        return _batch(sweep, path, out, jobs, shard_index, shard_count, arch, quiet)
+    default_root = "output" if out is None else None
+    out = os.path.join("output", Path(path).stem) if out is None else out
+    # The sweep's folder keeps its runs (a sweep resumes). It owns summary.csv and each run's run.log;
+    # each run's worker owns the rest of its folder.
+    claims = ["summary.csv"] + [f"{run.name}/run.log" for run in sweep.runs]
+    with OutputDir(out, claims, default_root=default_root, clear=False, overwrite=overwrite):
+        mine = [r for r in sweep.runs if r.index % shard_count == shard_index]
+        todo = [r for r in mine if not is_done(r, out)]
+        for run in todo:  # every run's folder, before any runs: a refused sweep starts nothing
+            OutputDir(run.dir(out), RUN_FILES, flag="--out", overwrite=overwrite).check()
+        return _batch(sweep, path, out, mine, todo, jobs, arch, quiet, overwrite)
 
 
-def _sweep_folder(folder: str) -> bool:
-    """A sweep's folder from before folders kept a manifest: its summary.csv is one of ours."""
-    try:
-        with open(os.path.join(folder, "summary.csv")) as f:
-            return f.readline().startswith("name,status,")
-    except (OSError, UnicodeDecodeError):
-        return False
-
-
-def _batch(sweep, path, out, jobs, shard_index, shard_count, arch, quiet) -> int:
-    mine = [r for r in sweep.runs if r.index % shard_count == shard_index]
-    todo = [r for r in mine if not is_done(r, out)]
+def _batch(sweep, path, out, mine, todo, jobs, arch, quiet, overwrite) -> int:
     progress = Progress(len(todo), label=Path(path).stem, quiet=quiet, window=None)
     progress.message(f"{len(sweep.runs)} runs in the sweep, {len(mine)} in this shard, {len(mine) - len(todo)} "
                      f"already done, {len(todo)} to run, {min(jobs, max(len(todo), 1))} at a time, into {out}/")
@@ -244,7 +242,7 @@ def _batch(sweep, path, out, jobs, shard_index, shard_count, arch, quiet) -> int
             while pending or running:
                 while pending and len(running) < jobs and stop.signum is None:
                     run = pending.pop(0)
-                    running[run.name] = (run, _start(run, sweep, out, arch))
+                    running[run.name] = (run, _start(run, sweep, out, arch, overwrite))
                     started_at[run.name] = time.perf_counter()
                     write_summary(sweep, out, running)
                 for name, (run, proc) in list(running.items()):
@@ -276,14 +274,17 @@ def _batch(sweep, path, out, jobs, shard_index, shard_count, arch, quiet) -> int
     return 3 if "diverged" in statuses else 0
 
 
-def _start(run: Run, sweep: Sweep, out: str, arch: str | None) -> subprocess.Popen:
+def _start(run: Run, sweep: Sweep, out: str, arch: str | None, overwrite: bool) -> subprocess.Popen:
     folder = run.dir(out)
     os.makedirs(folder, exist_ok=True)
-    try:  # an old result must not stand for this run while it is under way
-        os.remove(os.path.join(folder, "summary.json"))
-    except FileNotFoundError:
-        pass
+    if outdir.listed(folder, "summary.json"):  # an old result must not stand for this run meanwhile
+        try:
+            os.remove(os.path.join(folder, "summary.json"))
+        except FileNotFoundError:
+            pass
     cmd = [sys.executable, "-m", "taichi_sph", "run", sweep.base, "--out", folder, "--quiet"]
+    if overwrite:
+        cmd.append("--overwrite")
     for key, value in run.overrides.items():
         cmd += ["--set", f"{key}={format_value(value)}"]
     if arch:

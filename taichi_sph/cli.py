@@ -5,6 +5,7 @@ Commands are thin: each parses its flags, loads the config and hands over to its
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import signal
 import sys
@@ -26,6 +27,21 @@ def _add_set(p):
                    help="override a config key with a TOML value, e.g. --set fluid.viscosity=0.2")
 
 
+def _path(text: str) -> str:
+    """A path argument: an empty one is refused, never taken as 'the default' (argparse's error)."""
+    if not text:
+        raise argparse.ArgumentTypeError("expected a path, got an empty string")
+    if "\0" in text:
+        raise argparse.ArgumentTypeError(f"expected a path, got {text!r} (it holds a null byte)")
+    return text
+
+
+def _add_overwrite(p, what: str):
+    p.add_argument("--overwrite", action="store_true",
+                   help=f"replace files under the names {what} writes even where no taichi-sph run "
+                        f"wrote them (by default such a folder is refused)")
+
+
 def _add_arch(p):
     from .config.keys import ARCHS
 
@@ -38,45 +54,49 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
 
     p = sub.add_parser("run", help="run one scene headless and write its outputs")
-    p.add_argument("config", help="scene TOML file")
-    p.add_argument("--out", help="output folder (default: output/<config name>/)")
+    p.add_argument("config", type=_path, help="scene TOML file")
+    p.add_argument("--out", type=_path, help="output folder (default: output/<config name>/)")
+    _add_overwrite(p, "a run")
     p.add_argument("--steps", type=int, help="time steps to take (overrides simulation.steps/duration)")
     _add_set(p)
     _add_arch(p)
     p.add_argument("--quiet", action="store_true", help="no progress output")
-    p.add_argument("--replay", metavar="FILE", help="play back a session recorded with "
+    p.add_argument("--replay", type=_path, metavar="FILE", help="play back a session recorded with "
                    "`view --record-input FILE` (one output frame per window frame)")
 
     p = sub.add_parser("view", help="the live window: play with the fluid using the mouse")
-    p.add_argument("config", nargs="?", help=f"scene TOML file (default: {DEFAULT_CONFIG})")
+    p.add_argument("config", type=_path, nargs="?", help=f"scene TOML file (default: {DEFAULT_CONFIG})")
     _add_set(p)
     _add_arch(p)
     p.add_argument("--max-frames", type=int, metavar="N", help="close the window after N frames")
-    p.add_argument("--save-state", metavar="FILE.npz",
+    p.add_argument("--save-state", type=_path, metavar="FILE.npz",
                    help="write the final state on exit (the arrays of final_state.npz)")
-    p.add_argument("--record", metavar="FILE.mp4", help="record what the window shows to an MP4")
-    p.add_argument("--record-input", metavar="FILE",
+    p.add_argument("--record", type=_path, metavar="FILE.mp4", help="record what the window shows to an MP4")
+    _add_overwrite(p, "--record")
+    p.add_argument("--record-input", type=_path, metavar="FILE",
                    help="record the session's inputs, for `run CONFIG --replay FILE`")
     p.add_argument("--substeps", type=int, metavar="N",
                    help="solver steps per frame (default: as many as keep about 30 FPS, at most "
                         "real time)")
 
     p = sub.add_parser("batch", help="a parameter sweep: many runs, in parallel, resumable")
-    p.add_argument("sweep", help="sweep TOML file (base = scene file, [sweep] key = [values])")
-    p.add_argument("--out", help="output folder (default: output/<sweep name>/)")
+    p.add_argument("sweep", type=_path, help="sweep TOML file (base = scene file, [sweep] key = [values])")
+    p.add_argument("--out", type=_path, help="output folder (default: output/<sweep name>/)")
+    _add_overwrite(p, "a sweep or its runs")
     p.add_argument("--jobs", type=int, default=1, help="runs at a time, each a process (default 1)")
     p.add_argument("--shard", metavar="I/N", help="run only runs I, I+N, I+2N, ... (0 <= I < N)")
     _add_arch(p)
     p.add_argument("--quiet", action="store_true", help="no progress output")
 
     p = sub.add_parser("check", help="validate a config and print it fully resolved as TOML")
-    p.add_argument("config", help="scene TOML file")
+    p.add_argument("config", type=_path, help="scene TOML file")
     _add_set(p)
 
     p = sub.add_parser("bench", help="time solver steps (JIT and warm-up excluded, rendering off)")
-    p.add_argument("config", nargs="?", help=f"scene TOML file (default: {DEFAULT_CONFIG})")
+    p.add_argument("config", type=_path, nargs="?", help=f"scene TOML file (default: {DEFAULT_CONFIG})")
     p.add_argument("--steps", type=int, default=200, help="timed steps (default 200)")
-    p.add_argument("--warmup", type=int, default=20, help="untimed steps first (default 20)")
+    p.add_argument("--warmup", type=int, default=20, help="untimed steps first, at least 1: the first "
+                   "compiles the kernels (default 20)")
     p.add_argument("--repeat", type=int, default=1,
                    help="time this many blocks of --steps and report the fastest (default 1)")
     _add_set(p)
@@ -86,7 +106,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("validate", help="the dam break against Martin & Moyce (1952) and the "
                        "hydrostatic tank: error tables, plots and a report")
-    p.add_argument("--out", default="output/validation", help="output folder (default: output/validation/)")
+    p.add_argument("--out", type=_path, default="output/validation",
+                   help="output folder (default: output/validation/)")
+    _add_overwrite(p, "validate")
     p.add_argument("--solver", action="append", help="a solver to validate (repeatable; default: all)")
     p.add_argument("--boundary", action="append", help="a boundary.method (repeatable; default: all)")
     p.add_argument("--resolution", type=int, action="append", help="a/Δx of the dam break "
@@ -150,7 +172,8 @@ def _load(args):
 
 
 def _arch(args, cfg) -> str:
-    return getattr(args, "arch", None) or cfg["simulation"]["arch"]
+    arch = getattr(args, "arch", None)
+    return cfg["simulation"]["arch"] if arch is None else arch
 
 
 def dispatch(args) -> int:
@@ -166,43 +189,78 @@ def dispatch(args) -> int:
 
         _positive(args.steps, "--steps")
         _positive(args.repeat, "--repeat")
-        _positive(max(args.warmup, 1), "--warmup")
+        _positive(args.warmup, "--warmup")
         cfg = _load(args)
-        return bench(cfg, arch=_arch(args, cfg), steps=args.steps, warmup=max(args.warmup, 1),
+        return bench(cfg, arch=_arch(args, cfg), steps=args.steps, warmup=args.warmup,
                      as_json=args.json, profile=args.profile, repeat=args.repeat)
     if args.command == "run":
         cfg = _load(args)
         from .runner import run
 
-        out = args.out or os.path.join("output", cfg.name)
-        default_root = None if args.out else "output"
+        out = os.path.join("output", cfg.name) if args.out is None else args.out
+        default_root = "output" if args.out is None else None
         source = None
-        if args.replay:
+        if args.replay is not None:
             from .replay import Replay
 
             if args.steps is not None:
                 raise UserError("expected --steps or --replay, not both", source="--replay")
             source = Replay(args.replay, cfg)
         return run(cfg, out, arch=_arch(args, cfg), quiet=args.quiet, source=source,
-                   default_root=default_root)
+                   default_root=default_root, overwrite=args.overwrite)
     if args.command == "view":
         from .gui.app import view
 
         _positive(args.max_frames, "--max-frames")
         _positive(args.substeps, "--substeps")
         cfg = _load(args)
-        return view(cfg, arch=_arch(args, cfg), max_frames=args.max_frames, save_state=args.save_state,
-                    record=args.record, record_input=args.record_input, substeps=args.substeps)
+        with imgui_ini_kept():
+            return view(cfg, arch=_arch(args, cfg), max_frames=args.max_frames, save_state=args.save_state,
+                        record=args.record, record_input=args.record_input, substeps=args.substeps,
+                        overwrite=args.overwrite)
     if args.command == "batch":
         from .batch import batch
 
         return batch(args.sweep, args.out, jobs=args.jobs, shard=args.shard, arch=args.arch,
-                     quiet=args.quiet)
+                     quiet=args.quiet, overwrite=args.overwrite)
     if args.command == "validate":
         from .validation import main as validate
 
         return validate(args)
     raise UserError(f"unknown command {args.command!r}")
+
+
+IMGUI_INI = "imgui.ini"
+
+
+@contextlib.contextmanager
+def imgui_ini_kept():
+    """The window's Dear ImGui (inside Taichi's GGUI) saves its panel layout to imgui.ini in the working
+    folder, a name Taichi offers no way to change; the folder is the user's, so what stood there
+    before the window (or nothing) is what stays after it."""
+    try:
+        with open(IMGUI_INI, "rb") as f:
+            before = f.read()
+    except FileNotFoundError:
+        before = None
+    except OSError:  # a folder or an unreadable file of that name: ImGui cannot write it either
+        yield
+        return
+    try:
+        yield
+    finally:
+        try:
+            if before is None:
+                if os.path.isfile(IMGUI_INI) and not os.path.islink(IMGUI_INI):
+                    os.remove(IMGUI_INI)
+            else:
+                with open(IMGUI_INI, "rb") as f:
+                    changed = f.read() != before
+                if changed:  # written back as ImGui wrote it (through a link, if one stands there)
+                    with open(IMGUI_INI, "wb") as f:
+                        f.write(before)
+        except OSError:
+            pass
 
 
 def default_demo() -> int:
@@ -214,7 +272,8 @@ def default_demo() -> int:
     cfg = config.load(find_config(DEFAULT_CONFIG))
     if has_display():
         try:
-            return view(cfg, arch=cfg["simulation"]["arch"])
+            with imgui_ini_kept():
+                return view(cfg, arch=cfg["simulation"]["arch"])
         except WindowUnavailable as e:
             print(f"note: {e.detail}; writing the demo as a video instead", file=sys.stderr)
     out = "media/demo"

@@ -163,19 +163,21 @@ def inject_fault(sim, fault: str):
         sim.particles.x[0] = [u + 1.0 for u in upper]
 
 
-# What a run writes into its folder (outdir.py refuses any of these that no run of ours wrote).
+# What a run writes into its folder (outdir.py refuses any of these that its manifest does not list).
 RUN_FILES = ("config.toml", "summary.json", "stats.csv", "video.mp4", "final_state.npz",
              "frames/frame_*.png", "states/frame_*.npz", "vtk/frame_*.vtp", "vtk/frames.pvd",
              "ply/frame_*.ply")
 
 
-def run(cfg, out: str, arch: str, quiet: bool = False, source=None, default_root: str | None = None
-        ) -> int:
+def run(cfg, out: str, arch: str, quiet: bool = False, source=None, default_root: str | None = None,
+        overwrite: bool = False) -> int:
     """`source`: an input source that drives the frames instead of the config's schedule (a replay
     of a window session, replay.py): `source.schedule(sim, outputs)` yields the step count at
     each output frame, having taken the steps itself, and `source.total_steps` is the last one.
-    `default_root`: `out` is a default folder, which must lie inside this one (outdir.py)."""
-    with OutputDir(out, RUN_FILES, default_root=default_root, marker=("config.toml", "summary.json")):
+    `default_root`: `out` is a default folder, which must lie inside this one (outdir.py).
+    `overwrite`: replace what stands under the names a run writes, written by a run of ours or not
+    (--overwrite)."""
+    with OutputDir(out, RUN_FILES, default_root=default_root, overwrite=overwrite):
         return _run(cfg, out, arch, quiet, source)
 
 

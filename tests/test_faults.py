@@ -410,19 +410,110 @@ def test_a_folder_holding_a_file_no_run_wrote_is_refused(tmp_path, capsys):
     assert (out / "video.mp4").read_text() == "the user's"
 
 
-def test_a_folder_from_before_manifests_is_adopted_only_by_its_marker(tmp_path):
+def _snapshot(folder):
+    """Every entry under `folder` (hidden ones included) with its bytes: what 'left as it was' means."""
+    return {str(p.relative_to(folder)): (p.read_bytes() if p.is_file() else None)
+            for p in sorted(folder.rglob("*"))}
+
+
+def _one_of_each(claims):
+    """A concrete name for each claimed pattern (frames/frame_*.png -> frames/frame_00000.png)."""
+    return [c.replace("*", "00000") for c in claims]
+
+
+def _kinds():
+    from taichi_sph.batch import RUN_FILES
+    from taichi_sph.validation import FILES
+
+    return {"run": RUN_FILES, "validate": FILES, "batch": ("summary.csv", "viscosity=2/run.log"),
+            "record": ("take.mp4",)}
+
+
+# What a user's file may look like: our own names and contents included (an older run's config.toml
+# and summary.json, a sweep's summary.csv header). Only the manifest makes a folder ours.
+DECOYS = {"text": b"the user's\n", "ours-looking": None, "empty": b""}
+
+
+def _decoy(name: str, kind: str) -> bytes:
+    if kind != "ours-looking":
+        return DECOYS[kind]
+    return {"summary.csv": b"name,status,viscosity,dir\n", "summary.json": b'{"status": "ok"}',
+            "config.toml": b"[simulation]\ndim = 2\n"}.get(name, b"taichi-sph")
+
+
+@pytest.mark.parametrize("kind", sorted(_kinds()))
+def test_only_the_manifest_makes_a_folder_ours_for_every_name_we_write(tmp_path, kind):
+    """Every name each kind of output folder writes × what the user's file holds × with no manifest,
+    with one that does not list it, with --overwrite: refused and left exactly as it was (no lock, no
+    manifest), or with --overwrite replaced."""
+    claims = _kinds()[kind]
+    cases = right = 0
+    for i, name in enumerate(_one_of_each(claims)):
+        for decoy in DECOYS:
+            for manifest in (None, "other.txt\n"):
+                folder = tmp_path / f"{i}-{decoy}-{manifest is None}"
+                (folder / name).parent.mkdir(parents=True, exist_ok=True)
+                (folder / name).write_bytes(_decoy(name.rsplit("/", 1)[-1], decoy))
+                if name == "config.toml" or decoy == "ours-looking":  # the old marker pair too
+                    (folder / "summary.json").write_text('{"status": "ok"}')
+                    (folder / "config.toml").write_text("[simulation]\n")
+                if manifest is not None:
+                    (folder / outdir.MANIFEST_NAME).write_text(manifest)
+                before = _snapshot(folder)
+                cases += 1
+                with pytest.raises(UserError, match="no taichi-sph run wrote it"):
+                    with outdir.OutputDir(str(folder), claims, clear=kind in ("run", "validate")):
+                        pass
+                assert _snapshot(folder) == before, (kind, name, decoy, manifest)
+                right += 1
+                with outdir.OutputDir(str(folder), claims, clear=kind in ("run", "validate"),
+                                      overwrite=True) as d:
+                    d.claim(str(folder / name))
+                assert name in (folder / outdir.MANIFEST_NAME).read_text().split()
+    assert right == cases == len(claims) * len(DECOYS) * 2
+
+
+def test_a_refused_run_leaves_nothing_behind_and_a_listed_folder_is_cleared(tmp_path, capsys):
     from taichi_sph.runner import RUN_FILES
 
-    out = tmp_path / "old"
-    out.mkdir()
-    for name in ("config.toml", "video.mp4", "notes.txt"):
-        (out / name).write_text("old")
-    with pytest.raises(UserError, match="no taichi-sph run wrote it"):  # no summary.json: not a run's
-        outdir.OutputDir(str(out), RUN_FILES, marker=("config.toml", "summary.json")).open()
-    (out / "summary.json").write_text("{}")
-    with outdir.OutputDir(str(out), RUN_FILES, marker=("config.toml", "summary.json")):
+    # The issue's case: a folder that looks like a run's, with the user's video and frame in it.
+    out = tmp_path / "u"
+    (out / "frames").mkdir(parents=True)
+    for name, text in (("config.toml", "s"), ("summary.json", "{}"), ("video.mp4", "v"),
+                       ("frames/frame_00000.png", "p")):
+        (out / name).write_text(text)
+    before = _snapshot(out)
+    scene = tiny_scene(tmp_path)
+    assert main(["run", str(scene), "--out", str(out), "--quiet"]) == 2
+    assert "--overwrite" in one_error(capsys.readouterr().err)
+    assert _snapshot(out) == before
+    # A UserError inside the block (a run refused later) takes back the lock, the manifest, its
+    # files and the folders it made.
+    fresh = tmp_path / "fresh" / "deeper"
+    with pytest.raises(UserError):
+        with outdir.OutputDir(str(fresh), RUN_FILES) as d:
+            files.write_text(d.claim(str(fresh / "config.toml")), "x")
+            raise UserError("refused later")
+    assert not (tmp_path / "fresh").exists()
+    # A folder whose manifest lists the files: those go, the user's stay.
+    (out / outdir.MANIFEST_NAME).write_text("config.toml\nsummary.json\n")
+    with outdir.OutputDir(str(out), ("config.toml", "summary.json")):
         pass
-    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["notes.txt"]
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["frames", "video.mp4"]
+
+
+@pytest.mark.parametrize("before", [None, b"[Window][Panel]\nPos=1,1\n"], ids=["absent", "the user's"])
+def test_the_windows_imgui_ini_in_the_working_folder_is_left_as_it_was(tmp_path, monkeypatch, before):
+    from taichi_sph.cli import IMGUI_INI, imgui_ini_kept
+
+    monkeypatch.chdir(tmp_path)
+    if before is not None:
+        (tmp_path / IMGUI_INI).write_bytes(before)
+    with imgui_ini_kept():
+        (tmp_path / IMGUI_INI).write_bytes(b"[Window][Debug##Default]\n")  # what ImGui does
+    assert sorted(os.listdir(tmp_path)) == ([] if before is None else [IMGUI_INI])
+    if before is not None:
+        assert (tmp_path / IMGUI_INI).read_bytes() == before
 
 
 @pytest.mark.parametrize("link", ["summary.json", "stats.csv", "frames"])
@@ -682,12 +773,20 @@ def test_batch_says_failed_for_a_run_that_failed_and_checks_names_first(tmp_path
     (tmp_path / "sweep.toml").write_text('base = "scene.toml"\n[sweep]\n"fluid.viscosity" = [2.0]\n')
     out = tmp_path / "out"
     (out / "viscosity=2").mkdir(parents=True)
-    (out / "viscosity=2" / "stats.csv").write_text("the user's")  # the run refuses its folder
-    result = taichi_sph("batch", tmp_path / "sweep.toml", "--out", out, "--quiet", timeout=120)
+    (out / "viscosity=2" / "stats.csv").write_text("the user's")  # refused before any run starts
+    before = _snapshot(out)
+    line = error_line(taichi_sph("batch", tmp_path / "sweep.toml", "--out", out, "--quiet", timeout=120))
+    assert "viscosity=2: --out: stats.csv is already there" in line
+    assert _snapshot(out) == before
+    # A run whose worker fails (here: another process holds its folder) is `failed`, exit 1.
+    (out / "viscosity=2" / "stats.csv").unlink()
+    from taichi_sph.runner import RUN_FILES
+
+    with outdir.OutputDir(str(out / "viscosity=2"), RUN_FILES):
+        result = taichi_sph("batch", tmp_path / "sweep.toml", "--out", out, "--quiet", timeout=120)
     assert result.returncode == 1, result.stderr
     with open(out / "summary.csv") as f:
         assert [r["status"] for r in csv.DictReader(f)] == ["failed"]
-    assert (out / "viscosity=2" / "stats.csv").read_text() == "the user's"
     # A name longer than the file system takes is refused before anything runs.
     (tmp_path / "long.toml").write_text('base = "scene.toml"\n[sweep]\n"fluid.viscosity" = [2.0]\n'
                                         f'"debug.fault" = ["{"n" * 300}"]\n')

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import taichi as ti
 
-from .. import config, runtime
+from .. import config, display, runtime
 from ..errors import Interrupted, UserError
 from ..io import files
 from ..io.outdir import OutputDir
@@ -37,25 +37,52 @@ class WindowUnavailable(UserError):
 
 
 def has_display() -> bool:
-    if sys.platform in ("darwin", "win32"):
-        return True
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    return display.problem() is None
+
+
+MAX_SCENES = 64  # buttons in the panel's scene list
+MAX_SCENE_LABEL = 60  # characters of a scene's name shown on its button
 
 
 def scene_files(current: str) -> list[tuple[str, str]]:
-    """(path, name) of the scenes the panel offers: the repository's configs/ and the current folder."""
+    """(path, name) of the scenes the panel offers: the repository's configs/ and the current folder.
+    Whatever a folder holds (names in no encoding, control characters, ImGui's `##`, thousands of
+    files, entries that cannot be read), each name is a label ImGui shows as it is."""
     folders = [REPO_ROOT / "configs"]
     if os.path.isfile(current):
         folders.append(Path(current).resolve().parent)
     found = {}
     for folder in folders:
-        for path in sorted(folder.glob("*.toml")) if folder.is_dir() else ():
-            found.setdefault(path.stem, str(path))
-    return [(path, name) for name, path in sorted(found.items())]
+        try:
+            paths = sorted(folder.glob("*.toml"))
+        except OSError:  # a folder this user may not list
+            continue
+        for path in paths:
+            if _is_file(path):
+                found.setdefault(_label(path.stem), str(path))
+    return [(path, name) for name, path in sorted(found.items())[:MAX_SCENES]]
+
+
+def _is_file(path: Path) -> bool:
+    try:
+        return path.is_file()
+    except OSError:
+        return False
+
+
+def _label(stem: str) -> str:
+    # Undecodable bytes (kept by Python as surrogates, which no UTF-8 string for ImGui may hold) show
+    # as U+FFFD; "##" would make ImGui hide the rest of the label and share its id.
+    text = stem.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
+    text = "".join(ch if ch.isprintable() else "?" for ch in text).replace("##", "#_")
+    if len(text) > MAX_SCENE_LABEL:
+        text = text[:MAX_SCENE_LABEL - 3] + "..."
+    return text if text.strip() else "?"
 
 
 def view(cfg, arch: str, max_frames: int | None = None, save_state: str | None = None,
-         record: str | None = None, record_input: str | None = None, substeps: int | None = None) -> int:
+         record: str | None = None, record_input: str | None = None, substeps: int | None = None,
+         overwrite: bool = False) -> int:
     for path, flag in ((save_state, "--save-state"), (record, "--record"), (record_input, "--record-input")):
         folder = os.path.dirname(os.path.abspath(path)) if path else None
         if folder and not (os.path.isdir(folder) and os.access(folder, os.W_OK)):
@@ -63,12 +90,15 @@ def view(cfg, arch: str, max_frames: int | None = None, save_state: str | None =
     # The recording's folder is owned as a run's is (outdir.py): locked, no links, nothing clobbered;
     # a folder refused is bad input, found before the window is tried.
     owned = (OutputDir(os.path.dirname(record) or ".", (os.path.basename(record),), flag="--record",
-                       clear=False) if record else contextlib.nullcontext())
-    with owned:
-        if not has_display():
-            raise WindowUnavailable("no display (neither DISPLAY nor WAYLAND_DISPLAY is set): expected a "
-                                    "desktop session; `taichi-sph run CONFIG` works without one",
-                                    source="view")
+                       clear=False, overwrite=overwrite) if record else None)
+    if owned is not None:
+        owned.check()  # creates nothing: a refused window leaves nothing in the folder
+    # Asked before Taichi: GLFW ends the process itself when DISPLAY names no server (display.py).
+    problem = display.problem()
+    if problem is not None:
+        raise WindowUnavailable(f"{problem}: expected a desktop session; `taichi-sph run CONFIG` works "
+                                f"without one", source="view")
+    with contextlib.nullcontext() if owned is None else owned:
         runtime.init(arch)
         ensure_runtime_dir()
         app = App(cfg, max_frames=max_frames, save_state=save_state, record=record,

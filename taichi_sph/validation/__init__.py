@@ -45,7 +45,7 @@ def _check(names, known, flag):
 
 def validate(out: str, solvers=None, boundaries=None, resolutions=RESOLUTIONS, until_T: float = UNTIL_T,
              command: str = "taichi-sph validate", arch: str = "cpu", log=print,
-             pairs=None) -> tuple[list, list]:
+             pairs=None, overwrite: bool = False) -> tuple[list, list]:
     """Run every (solver, boundary) case (or just `pairs` of them) and write report.md, results.json
     and the plots to `out`. Returns the cases run and a line for each that the config refused."""
     solvers = solvers or solver_names()
@@ -56,7 +56,7 @@ def validate(out: str, solvers=None, boundaries=None, resolutions=RESOLUTIONS, u
         check_flag(n, "--resolution", lo=4, hi=MAX_RESOLUTION, what="a resolution a/Δx")
     check_flag(until_T, "--until", lo=1e-3, hi=MAX_UNTIL_T, what="a dimensionless time T")
     # Owned and locked before minutes of simulation, not after (outdir.py).
-    with OutputDir(out, FILES, marker=("report.md", "results.json")):
+    with OutputDir(out, FILES, overwrite=overwrite):
         return _validate(out, solvers, boundaries, resolutions, until_T, command, arch, log, pairs)
 
 
@@ -103,10 +103,10 @@ def main(args) -> int:
     """The command: flags from cli.py. Exit 2 when the config refused a case, 3 when a run diverged;
     the other cases are still run and written."""
     resolutions = args.resolution or ([20] if args.quick else list(RESOLUTIONS))
-    until_T = args.until or (QUICK_UNTIL_T if args.quick else UNTIL_T)
+    until_T = args.until if args.until is not None else QUICK_UNTIL_T if args.quick else UNTIL_T
     command = "taichi-sph " + " ".join(sys.argv[1:] if sys.argv[1:2] == ["validate"] else ["validate"])
     cases, not_run = validate(args.out, args.solver, args.boundary, resolutions, until_T, command=command,
-                              arch=args.arch or "cpu")
+                              arch=args.arch or "cpu", overwrite=args.overwrite)
     diverged = [d for c in cases for d in c.diverged]
     for text in not_run + diverged:
         print(f"error: {text}", file=sys.stderr)
