@@ -2,15 +2,21 @@
 import signal
 
 
-class UserError(Exception):
-    """Bad input: a config, a sweep, a file or the command line. Exit 2."""
+class UserError(ValueError):
+    """Bad input: a config, a sweep, a file or the command line. Exit 2. A ValueError, which is what a
+    Python caller of the API expects a wrong value to raise."""
 
     exit_code = 2
 
     def __init__(self, message: str, source: str | None = None, key: str | None = None):
         self.source, self.key, self.detail = source, key, message
-        parts = [p for p in (source, key) if p]
+        parts = [_short(p) for p in (source, key) if p]
         super().__init__(": ".join(parts + [message]))
+
+
+def _short(text: str, limit: int = 200) -> str:
+    """A file name or key as a message shows it: a path a megabyte long makes no one-line error."""
+    return text if len(text) <= limit else f"{text[:limit // 2]}...{text[-limit // 4:]}"
 
 
 class Diverged(Exception):

@@ -1,11 +1,13 @@
 """Starting Taichi on the requested backend, quietly, and saying so when it falls back."""
 import contextlib
 import sys
+import threading
 
 import taichi as ti
 
 ARCHS = {"cpu": ti.cpu, "gpu": ti.gpu, "cuda": ti.cuda, "vulkan": ti.vulkan, "metal": ti.metal}
 _started: str | None = None
+_thread: threading.Thread | None = None
 
 
 def started() -> str | None:
@@ -13,11 +15,17 @@ def started() -> str | None:
     return _started
 
 
+def thread() -> threading.Thread | None:
+    """The thread Taichi started on (the only one that may use it), or None before the first init."""
+    return _thread
+
+
 def init(arch: str = "cpu", debug: bool = False, kernel_profiler: bool = False) -> str:
     """ti.init once per process; returns the backend actually in use ("cpu", "cuda", ...)."""
-    global _started
+    global _started, _thread
     if _started is not None:
         return _started
+    _thread = threading.current_thread()
     # Taichi prints "Starting on arch=..." to stdout, where our JSON and TOML go.
     with contextlib.redirect_stdout(sys.stderr):
         ti.init(arch=ARCHS[arch], debug=debug, log_level=ti.ERROR, enable_fallback=True,

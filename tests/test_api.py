@@ -94,15 +94,13 @@ def test_step_adds_dt_per_step_and_advance_to_lands_within_half_a_step(sim):
     assert sim.step_count == 7 and sim.time == pytest.approx(7 * dt, rel=1e-9)
     state = sim.state()
     assert state["step"] == 7 and state["time"] == sim.time
-    sim.step(0)
-    assert sim.step_count == 7
     sim.advance_to(0.05)
     assert abs(sim.time - 0.05) <= 0.5 * dt and sim.step_count == round(0.05 / dt)
     steps = sim.step_count
     sim.advance_to(0.01)  # the past: no step
     assert sim.step_count == steps
-    for bad in (-1, 1.5, True):
-        with pytest.raises(ValueError, match="whole number of steps"):
+    for bad, error in ((0, ValueError), (-1, ValueError), (1.5, TypeError), (True, TypeError)):
+        with pytest.raises(error, match="sim.step: n: expected a whole number of steps"):
             sim.step(bad)
 
 

@@ -120,3 +120,54 @@ def test_bad_command_line(args, fragments):
     line = error_line(taichi_sph(*args))
     for fragment in fragments:
         assert fragment in line
+
+
+# --- empty and zero values: refused, never taken for the default ------------------------------------
+def _flag_cases():
+    """(command, flag or positional dest, value) for every flag of every command that takes a value:
+    an empty string always, and 0 and -1 where it takes a number."""
+    from taichi_sph.cli import build_parser
+
+    parser = build_parser()
+    commands = next(a for a in parser._actions if a.dest == "command").choices
+    cases = []
+    for command, sub in commands.items():
+        for action in sub._actions:
+            if action.nargs == 0 or action.dest == "help":
+                continue
+            name = action.option_strings[0] if action.option_strings else action.dest
+            values = [""] + (["0", "-1"] if action.type in (int, float) else [])
+            cases += [(command, name, value) for value in values]
+    return cases
+
+
+def _argv(command, name, value, scene, sweep, out):
+    base = {"run": ["run", scene, "--out", out], "check": ["check", scene], "bench": ["bench", scene],
+            "view": ["view", scene], "batch": ["batch", sweep, "--out", out],
+            "validate": ["validate", "--out", out, "--quick", "--solver", "flip"]}[command]
+    if name.startswith("-"):
+        return base + [f"{name}={value}" if value.startswith("-") else name, *([] if value.startswith("-") else [value])]
+    position = {"config": 1, "sweep": 1}[name]
+    return base[:position] + [value] + base[position + 1:]
+
+
+def test_every_flag_refuses_empty_and_zero_values(tmp_path, capsys, monkeypatch):
+    from taichi_sph.cli import main
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    scene = tmp_path / "scene.toml"
+    scene.write_text(GOOD)
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text('base = "scene.toml"\n[sweep]\n"fluid.viscosity" = [1.0]\n')
+    cases = _flag_cases()
+    wrong = []
+    for command, name, value in cases:
+        out = tmp_path / f"out-{len(wrong)}"
+        code = main([str(a) for a in _argv(command, name, value, scene, sweep, out)])
+        err = capsys.readouterr().err.strip().splitlines()
+        ok = code == 2 and len(err) == 1 and err[0].startswith("error: ") and name.lstrip("-") in err[0]
+        if not ok or out.exists():
+            wrong.append((command, name, value, code, err[-1:]))
+    assert not wrong, wrong
+    assert len(cases) > 40  # every command's flags, not a hand-picked few

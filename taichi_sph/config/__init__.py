@@ -57,8 +57,13 @@ class Config:
 # --- reading --------------------------------------------------------------------------------------
 def read_toml(path: str | os.PathLike) -> dict:
     path = str(path)
+    if "\0" in path:
+        raise UserError("is not a path a file can have (it holds a null byte): expected a TOML file",
+                        source=path.replace("\0", "\\0"))
     try:
         return tomllib.loads(limits.read_limited(path).decode("utf-8"))
+    except UserError:
+        raise
     except FileNotFoundError:
         raise UserError("no such file", source=path) from None
     except IsADirectoryError:
@@ -71,9 +76,15 @@ def read_toml(path: str | os.PathLike) -> dict:
         raise UserError(f"invalid TOML: {e}", source=path) from None
     except RecursionError:
         raise UserError(NESTED_TOO_DEEPLY, source=path) from None
+    except OSError as e:  # a loop of links, a name too long, an I/O error: it cannot be read
+        raise UserError(f"cannot read the file ({e.strerror or type(e).__name__}): expected a readable "
+                        f"TOML file", source=path) from None
+    except ValueError as e:  # what tomllib lets through: an integer of more digits than Python reads
+        raise UserError(f"invalid TOML: {e}", source=path) from None
 
 
 NESTED_TOO_DEEPLY = "arrays or tables nested too deeply: expected a scene's TOML"
+MAX_SUGGESTED = 100  # longer names get no "did you mean"
 
 
 def parse_override(text: str, source: str = "--set") -> tuple[str, object]:
@@ -88,7 +99,7 @@ def parse_override(text: str, source: str = "--set") -> tuple[str, object]:
         value = tomllib.loads(f"v = {raw}")["v"]
     except RecursionError:
         raise UserError(NESTED_TOO_DEEPLY, source=source, key=key) from None
-    except tomllib.TOMLDecodeError:
+    except ValueError:  # TOMLDecodeError, or an integer of more digits than Python reads
         if not word:
             raise UserError(f"cannot parse {raw!r} as a TOML value", source=source, key=key) from None
         value = raw
@@ -130,6 +141,8 @@ def _check_known(key: str, source: str, shown: str | None = None) -> None:
 
 
 def suggest(name: str, candidates) -> str:
+    if not isinstance(name, str) or len(name) > MAX_SUGGESTED:  # difflib's time grows with the length
+        return ""
     match = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
     return f" (did you mean {match[0]!r}?)" if match else ""
 
@@ -148,7 +161,7 @@ def check_value(p: Param, value, dim: int, source: str, shown_key: str | None = 
         if not -2**63 <= value < 2**63:  # TOML's integers, and numpy's
             raise UserError(f"expected a 64-bit integer, got {value}", source=source, key=key)
     elif p.kind == "float":
-        if not limits.is_number(value) or not math.isfinite(value):
+        if not limits.is_number(value) or not limits.finite(value):
             raise bad()
         if not limits.f32_number(value):
             raise UserError(f"expected {limits.F32_TEXT}, got {show(value)}", source=source, key=key)
@@ -165,7 +178,7 @@ def check_value(p: Param, value, dim: int, source: str, shown_key: str | None = 
     elif p.kind == "vector":
         length = dim if p.length == "dim" else p.length
         if (not isinstance(value, list) or len(value) != length
-                or not all(limits.is_number(a) and math.isfinite(a) for a in value)):
+                or not all(limits.is_number(a) and limits.finite(a) for a in value)):
             raise UserError(f"expected a list of {length} numbers (simulation.dim = {dim}), "
                             f"got {show(value)}", source=source, key=key)
         if not all(limits.f32_number(a) for a in value):
@@ -329,6 +342,25 @@ def _check_stability(values: dict, source: str) -> None:
         raise UserError(f"{dt:.4g} s is above the stability bound {bound:.4g} s of {solver} ({how}): "
                         f"expected a smaller time step (or leave it out to derive one)", source=source,
                         key="simulation.dt")
+
+
+def _with_live(cfg: Config, live: dict) -> dict:
+    """The config's values with live values (dotted keys: value) laid over them, as a new tree."""
+    values = {name: dict(v) if isinstance(v, dict) else v for name, v in cfg.values.items()}
+    for key, value in live.items():
+        section, name = key.split(".")
+        values[section][name] = value
+    return values
+
+
+def stability_bound(cfg: Config, live: dict, source: str | None = None) -> tuple[float, str]:
+    """The solver's largest stable time step, and how it was estimated, for `cfg` with the live values
+    `live` (dotted keys, as the window's sliders and `sim.set` hold them) laid over it. With a
+    `source`, a time step above it is refused with the config's own UserError, naming `source`."""
+    values = _with_live(cfg, live)
+    if source is not None:
+        _check_stability(values, source)
+    return solvers.spec(values["simulation"]["solver"]).stability_bound(values)
 
 
 def load(path: str | os.PathLike, overrides: list[str] = ()) -> Config:

@@ -85,6 +85,8 @@ def format_value(value, prose: bool = False) -> str:
         return "[" + ", ".join(format_value(v, prose) for v in value) + "]"
     if isinstance(value, dict):
         return "a table"
+    if isinstance(value, int) and value.bit_length() > 128:  # no key holds one; repr may even refuse
+        return f"an integer of {int(value.bit_length() * 0.30103) + 1} digits"
     return repr(value)
 
 

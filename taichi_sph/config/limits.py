@@ -39,6 +39,14 @@ def is_number(value) -> bool:
     return not isinstance(value, bool) and isinstance(value, (int, float))
 
 
+def finite(value) -> bool:
+    """math.isfinite, for integers of any size too (one too large for a double is not finite)."""
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
 def f32_number(value) -> bool:
     """A finite number that a 32-bit float holds (0, or a normal magnitude up to F32_MAX)."""
     if not is_number(value):
@@ -58,7 +66,7 @@ def check_flag(value, flag: str, lo=None, hi=None, what: str = "a number"):
     """A numeric command-line flag: finite and within [lo, hi] (a bound of None is open)."""
     if value is None:
         return value
-    ok = is_number(value) and math.isfinite(value) and (lo is None or value >= lo) and \
+    ok = is_number(value) and finite(value) and (lo is None or value >= lo) and \
         (hi is None or value <= hi)
     if not ok:
         bounds = " and ".join(t for t in ((f"≥ {lo}" if lo is not None else ""),

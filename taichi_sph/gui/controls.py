@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import solvers
+from .. import config
 from ..config.keys import BY_KEY, COLOR_FIELDS, PARAMS
 from .pacing import MAX_STEPS
 
@@ -207,9 +207,4 @@ def _around(value: float) -> tuple[float, float]:
 
 def _stability_bound(app) -> float:
     """The solver's largest stable time step for the current values of the sliders."""
-    bound = solvers.spec(app.sim.solver.name).stability_bound
-    values = {section: (dict(v) if isinstance(v, dict) else v) for section, v in app.cfg.values.items()}
-    for key, value in app.values.items():
-        section, name = key.split(".")
-        values[section][name] = value
-    return bound(values)[0]
+    return config.stability_bound(app.cfg, app.values)[0]
