@@ -3,6 +3,10 @@ import math
 
 import taichi as ti
 
+# Past this mean density (in ρ0) the fluid is no liquid: a state of an overfilled container or of a
+# blown-up step, which ends a run as diverged. Resting and splashing scenes stay within a few percent.
+MAX_MEAN_DENSITY = 2.0
+
 
 @ti.data_oriented
 class Diagnostics:
@@ -70,4 +74,9 @@ class Diagnostics:
             stats["problem"] = f"{bad[1]} particle(s) outside the domain (e.g. particle {self.first_bad[None]})"
         elif not all(math.isfinite(v) for v in (stats["kinetic_energy"], stats["mean_density"])):
             stats["problem"] = "non-finite kinetic energy or density"
+        elif stats["mean_density"] > MAX_MEAN_DENSITY * self.rest_density:
+            stats["problem"] = (f"the mean density is {stats['mean_density']:.6g} kg/m³, "
+                                f"{stats['mean_density'] / self.rest_density:.3g} times the rest density, "
+                                f"past the bound of {MAX_MEAN_DENSITY:g} (the fluid is compressed beyond any "
+                                f"liquid's: too much fluid for its container, or too long a step)")
         return stats

@@ -8,6 +8,10 @@ and is placed where it would be had it left then: speed · (τ − τ_k) down th
 speed × (points across the nozzle) / Δx, lays the particles one Δx apart along the jet: a continuous
 stream.
 
+A new particle is placed through the scene's walls (Boundary.apply), as every step's positions are:
+one that left near an obstacle or a wall and would be placed across it, a fast jet's within a step,
+is put on the surface instead (the config refuses a nozzle inside an obstacle).
+
 New particles take the next free slots, and since slots beyond the live count are never reordered,
 slot n still holds id n: ids continue after the last. The host keeps the count (it sees every step),
 so emitting costs no read-back beyond the `enabled` flags, a field the window may switch.
@@ -35,10 +39,11 @@ class Emitters:
         self.velocity = ti.Vector.field(dim, ti.f32, max(1, self.count))
         self.enabled = ti.field(ti.i32, max(1, self.count))  # the window's switch, one per emitter
         self.points = points
-        self.particles = None
+        self.particles = self.boundary = None
 
-    def bind(self, particles):
-        self.particles = particles
+    def bind(self, particles, boundary):
+        """The particles to emit into, and the walls (boundary/) each new particle is placed through."""
+        self.particles, self.boundary = particles, boundary
 
     def reset(self):
         """The start of a run (fields are first written here, once the scene has all of its own)."""
@@ -83,8 +88,9 @@ class Emitters:
         u = self.velocity[k]
         for q in range(count):
             s = n0 + q
-            self.particles.x[s] = self.nozzle[start + (first + q) % points] + (age - q * interval) * u
-            self.particles.v[s] = u
+            x, v = self.boundary.apply(self.nozzle[start + (first + q) % points] + (age - q * interval) * u, u)
+            self.particles.x[s] = x
+            self.particles.v[s] = v
             self.particles.density[s] = self.rest_density
             self.particles.pressure[s] = 0.0
         self.particles.n[None] = n0 + count

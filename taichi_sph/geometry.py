@@ -207,7 +207,9 @@ def nozzle(position, direction, size: float, spacing: float) -> np.ndarray:
     return centre + a[keep, None] * e1 + b[keep, None] * e2
 
 
-def check_emitters(tables: list, domain: dict, source: str) -> None:
+def check_emitters(tables: list, domain: dict, obstacles: list, spacing: float, source: str) -> None:
+    """Each nozzle lies inside the domain and outside every obstacle, by at least half a spacing (the
+    room a particle takes next to a wall, as the blocks' lattice has next to the container's)."""
     lower, upper = domain["lower"], domain["upper"]
     for i, t in enumerate(tables):
         if not any(a != 0.0 for a in t["direction"]):
@@ -216,6 +218,67 @@ def check_emitters(tables: list, domain: dict, source: str) -> None:
         if any(p - r <= lo or p + r >= hi for p, lo, hi in zip(t["position"], lower, upper)):
             raise UserError(f"expected the nozzle (position ± size/2) inside the domain {lower} .. {upper}, "
                             f"got position {t['position']}", source=source, key=f"emitter.{i}.position")
-        if t.get("stop") is not None and t["stop"] < t["start"]:
-            raise UserError(f"expected stop ≥ start = {t['start']}, got {t['stop']}", source=source,
+        if t.get("stop") is not None and t["stop"] <= t["start"]:
+            raise UserError(f"expected stop > start = {t['start']}, got {t['stop']}", source=source,
                             key=f"emitter.{i}.stop")
+        points = nozzle(t["position"], t["direction"], t["size"], spacing)
+        for j, o in enumerate(obstacles):
+            gap = signed_distance(o, points).min()
+            if gap < 0.5 * spacing:
+                where = "inside" if gap < 0 else f"{gap:.3g} m from"
+                raise UserError(f"the nozzle at {t['position']} lies {where} obstacle {j} ({o['shape']}): "
+                                f"expected it outside every obstacle, by at least half of fluid.spacing "
+                                f"({0.5 * spacing:g} m)", source=source, key=f"emitter.{i}.position")
+
+
+EXACT_POINTS = 2_000_000  # lattice sites counted one by one; more are judged by the blocks' corners
+
+
+def check_fluid_outside_obstacles(blocks: list, obstacles: list, spacing: float, emitters: bool,
+                                  source: str) -> None:
+    """Fluid of the blocks inside obstacles is not made: refuse a scene left with none (and no
+    emitter to bring some), naming the obstacle that covers the first block."""
+    if emitters or not obstacles or not blocks:
+        return
+    total = sum(math.prod(lattice_counts(b["lower"], b["upper"], spacing)) for b in blocks)
+    if total <= EXACT_POINTS:
+        left = sum(int(outside_all(obstacles, fill_block(b["lower"], b["upper"], spacing)).sum())
+                   for b in blocks)
+    else:  # a block is covered when its lattice's corners lie in one obstacle (both shapes are convex)
+        left = sum(not any(_covers(o, b, spacing) for o in obstacles) for b in blocks)
+    if left == 0:
+        first = fill_block(blocks[0]["lower"], blocks[0]["upper"], spacing)[:1]
+        j = next((j for j, o in enumerate(obstacles) if signed_distance(o, first)[0] < 0), 0)
+        raise UserError(f"covers all the fluid: every particle of the blocks would lie inside the "
+                        f"obstacles, and none is made there: expected fluid outside them",
+                        source=source, key=f"obstacle.{j}")
+
+
+def _covers(obstacle: dict, block: dict, spacing: float) -> bool:
+    lower, upper = np.asarray(block["lower"], float), np.asarray(block["upper"], float)
+    counts = np.asarray(lattice_counts(lower, upper, spacing))
+    first = lower + 0.5 * (upper - lower - counts * spacing) + 0.5 * spacing  # as fill_block places it
+    last = first + (counts - 1) * spacing
+    corners = np.array(np.meshgrid(*zip(first, last), indexing="ij")).reshape(len(first), -1).T
+    return bool((signed_distance(obstacle, corners) < 0).all())
+
+
+def obstacle_volume(obstacle: dict, domain: dict) -> float:
+    """The obstacle's volume (area in 2D) inside the container: exact for a box, and for a sphere
+    counted on a 64-per-axis grid where the container cuts it."""
+    lo, hi = np.asarray(domain["lower"], float), np.asarray(domain["upper"], float)
+    if obstacle["shape"] == "box":
+        a = np.maximum(np.asarray(obstacle["lower"]), lo)
+        b = np.minimum(np.asarray(obstacle["upper"]), hi)
+        return float(np.prod(np.maximum(b - a, 0.0)))
+    c, r = np.asarray(obstacle["center"], float), obstacle["radius"]
+    dim = len(c)
+    full = math.pi * r * r if dim == 2 else 4.0 / 3.0 * math.pi * r ** 3
+    a, b = np.maximum(c - r, lo), np.minimum(c + r, hi)
+    if np.all(a == c - r) and np.all(b == c + r):
+        return full
+    cells = 64
+    axes = [a[k] + (np.arange(cells) + 0.5) * (b[k] - a[k]) / cells for k in range(dim)]
+    grid = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], 1)
+    inside = np.count_nonzero(np.linalg.norm(grid - c, axis=1) < r)
+    return float(inside * np.prod((b - a) / cells))

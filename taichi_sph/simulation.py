@@ -27,10 +27,10 @@ class Simulation:
         h = fluid["smoothing_radius"]
         self.emitters = Emitters(config["emitter"], self.dim, fluid["spacing"], fluid["rest_density"])
         self.particles = Particles(self.dim, int(keep.sum()) + self.emitters.capacity)
-        self.emitters.bind(self.particles)
         self.kernels = SmoothingKernels(self.dim, h)
         self.grid = Grid(self.particles, dom["lower"], dom["upper"], h)
         self.boundary = Boundary(config, wall_margin(dom, fluid["spacing"]))
+        self.emitters.bind(self.particles, self.boundary)
         if self.boundary.has_particles:
             self.grid.boundary = self.boundary.particles.grid  # the `wall` terms of every neighbour sum
             self.boundary.particles.attach(self.grid)  # and the fluid, the boundary's (no-slip)

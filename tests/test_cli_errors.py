@@ -88,16 +88,29 @@ def test_the_good_config_passes_and_check_prints_it_resolved(tmp_path):
     assert load(resolved).values == load(path).values and not load(resolved).derived
 
 
-@pytest.mark.parametrize("case", ["missing", "directory", "not utf-8"])
+UNREADABLE = {"missing": "no such file", "directory": "is a directory", "not utf-8": "not UTF-8",
+              "link loop": "cannot read the file (Too many levels of symbolic links)",
+              "name too long": "cannot read the file (File name too long)",
+              "huge integer": "invalid TOML: Exceeds the limit"}
+
+
+@pytest.mark.parametrize("case", UNREADABLE)
 def test_unreadable_config_file(tmp_path, case):
     path = tmp_path / "scene.toml"
     if case == "directory":
         path.mkdir()
     elif case == "not utf-8":
         path.write_bytes(b"[simulation]\ndim = 2 # \xff\xfe\n")
+    elif case == "link loop":
+        path.symlink_to(tmp_path / "other.toml")
+        (tmp_path / "other.toml").symlink_to(path)
+    elif case == "name too long":
+        path = tmp_path / ("n" * 300 + ".toml")
+    elif case == "huge integer":
+        path.write_text("[fluid]\nspacing = " + "9" * 5000 + "\n")
     line = error_line(taichi_sph("check", path))
-    assert str(path) in line
-    assert {"missing": "no such file", "directory": "is a directory", "not utf-8": "not UTF-8"}[case] in line
+    assert str(path)[:90] in line
+    assert UNREADABLE[case] in line
 
 
 def test_output_folder_that_cannot_be_written(tmp_path):

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from taichi_sph.config import resolve
-from taichi_sph.geometry import nozzle
-from taichi_sph.errors import UserError
+from taichi_sph.geometry import nozzle, signed_distance
+from taichi_sph.errors import Diverged, UserError
 
 from scenes import scene, simulation
 
@@ -120,7 +120,14 @@ def test_a_3d_nozzle_is_a_disc_across_the_jet():
 @pytest.mark.parametrize("emitter,key,expected", [
     ({"position": [0.59, 0.3]}, "emitter.0.position", "inside the domain"),
     ({"direction": [0.0, 0.0]}, "emitter.0.direction", "non-zero"),
-    ({"start": 0.5, "stop": 0.2}, "emitter.0.stop", "stop ≥ start"),
+    ({"start": 0.5, "stop": 0.2}, "emitter.0.stop", "stop > start"),
+    ({"start": 0.5, "stop": 0.5}, "emitter.0.stop", "stop > start"),
+    ({"start": 2.0}, "emitter.0.start", "at or after the end of the run"),
+    ({"capacity": 0}, "emitter.0.capacity", "≥ 1"),
+    ({"rate": 1.0, "stop": 0.5}, "emitter.0.rate", "emits no particle"),
+    ({"rate": 5000.0}, "emitter.0.rate", "the container holds about 3,000"),
+    ({"rate": 5000.0, "capacity": 4000}, "emitter.0.capacity", "the container holds about 3,000"),
+    ({"speed": 4.0}, "emitter.0.rate", "the container holds about 3,000"),
     ({"speed": 0.0}, "emitter.0.speed", "> 0"),
     ({"nozzle": 1.0}, "emitter.nozzle", "unknown key"),
 ])
@@ -128,3 +135,49 @@ def test_bad_emitters_are_refused(emitter, key, expected):
     with pytest.raises(UserError) as e:
         resolve(pool("pbf", **emitter), source="scene.toml")
     assert e.value.key == key and expected in str(e.value)
+
+
+@pytest.mark.parametrize("position,where", [([0.3, 0.15], "inside"), ([0.3, 0.204], "0.00423 m from")])
+def test_a_nozzle_inside_or_against_an_obstacle_is_refused(position, where):
+    raw = pool("pbf", position=position)
+    raw["obstacle"] = [dict(BALL)]
+    with pytest.raises(UserError) as e:
+        resolve(raw, source="scene.toml")
+    assert e.value.key == "emitter.0.position" and f"lies {where} obstacle 0" in str(e.value)
+
+
+BALL = {"shape": "sphere", "center": [0.3, 0.15], "radius": 0.05}
+
+
+def test_no_particle_is_ever_inside_an_obstacle_with_an_emitter_running():
+    """A jet from a nozzle as close to a ball as the config allows, aimed at it: every particle, the
+    ones just made included, is outside the ball after every step. Its new particles are placed
+    through the walls: even a nozzle moved inside the ball (which the config refuses) makes none
+    there. Then the scene squeezed to four times its density ends as diverged, as an overfilled
+    container would."""
+    raw = pool("pbf", position=[0.3, 0.2051], speed=3.0, rate=900.0, capacity=300)
+    raw["obstacle"] = [dict(BALL)]
+    sim = simulation(raw)
+    n0, closest = sim.n, np.inf
+
+    def run_jet(count):
+        nonlocal closest
+        while sim.n < n0 + count:
+            sim.advance(1)
+            x = sim.state()["x"]
+            closest = min(closest, signed_distance(BALL, x[n0:]).min())
+            assert signed_distance(BALL, x).min() > -1e-6, sim.step_count
+
+    run_jet(300)
+    assert closest < 0.2 * SPACING  # the jet did reach the ball: the test is not void
+    sim.check()
+    sim.emitters.points = [p - [0.0, 0.08] for p in sim.emitters.points]  # now inside the ball
+    assert signed_distance(BALL, sim.emitters.points[0]).max() < 0
+    sim.reset()
+    run_jet(100)
+    x, v = sim.state()["x"], sim.state()["v"]
+    centre = x.mean(axis=0)
+    sim.particles.set_state(centre + 0.5 * (x - centre), v)  # 4 times as dense in 2D
+    sim.solver.refresh()
+    with pytest.raises(Diverged, match="mean density .* past the bound of 2"):
+        sim.check()

@@ -116,6 +116,8 @@ def test_no_fluid_is_made_inside_an_obstacle():
     ({"shape": "cone", "center": [0.5, 0.5]}, "obstacle.0.shape", '"box", "sphere"'),
     ({"shape": "sphere", "center": [0.5, 0.5], "radius": -0.1}, "obstacle.0.radius", "> 0"),
     ({"shape": "sphere", "center": [0.5, 0.5], "radius": 0.1, "colour": "red"}, "obstacle.colour", "unknown key"),
+    ({"shape": "box", "lower": [0.0, 0.0], "upper": [0.3, 0.3]}, "obstacle.0", "covers all the fluid"),
+    ({"shape": "sphere", "center": [0.1, 0.1], "radius": 0.2}, "obstacle.0", "covers all the fluid"),
 ])
 def test_bad_obstacles_are_refused(table, key, expected):
     raw = scene(2, [{"lower": [0.0, 0.0], "upper": [0.2, 0.2]}])
@@ -181,3 +183,18 @@ def test_the_software_renderer_draws_3d_obstacles_lit_and_depth_tested():
     col, row = int((0.5 + 0.5 * clip[0] / clip[3]) * 320), int((0.5 - 0.5 * clip[1] / clip[3]) * 240)
     shade = image[row, col] / np.array(COLOR)
     assert shade.max() - shade.min() > 0.1, image[row, col]
+
+
+@pytest.mark.parametrize("spacing", [0.01, 1e-4])  # every lattice site counted; a block's corners
+def test_an_obstacle_covering_all_the_fluid_is_refused_only_when_it_covers_all(spacing):
+    from taichi_sph.geometry import EXACT_POINTS, check_fluid_outside_obstacles, lattice_counts
+
+    block = {"lower": [0.0, 0.0], "upper": [0.2, 0.2]}
+    assert (np.prod(lattice_counts(block["lower"], block["upper"], spacing)) > EXACT_POINTS) == (spacing < 1e-3)
+    covering = {"shape": "box", "lower": [0.0, 0.0], "upper": [0.25, 0.25]}
+    partial = {"shape": "box", "lower": [0.0, 0.0], "upper": [0.15, 0.25]}
+    with pytest.raises(UserError, match="covers all the fluid") as e:
+        check_fluid_outside_obstacles([block], [partial, covering], spacing, False, "s.toml")
+    assert e.value.key == "obstacle.0"  # the first that holds the block's first particle
+    check_fluid_outside_obstacles([block], [partial], spacing, False, "s.toml")
+    check_fluid_outside_obstacles([block], [covering], spacing, True, "s.toml")  # an emitter brings fluid

@@ -257,6 +257,7 @@ def resolve(raw: dict, source: str = "<config>") -> Config:
     _check_friction(values, given, source)
     _check_render(values, source)
     _derive(values, missing, given, source)
+    _check_emitters(values, missing, source)
     _check_stability(values, source)
     limits.check_scene(values, source, missing)
     return Config(values=values, source=source, derived=missing)
@@ -289,7 +290,10 @@ def _check_scene(values: dict, source: str) -> None:
                         "(or an [[emitter]])", source=source, key="block")
     geometry.check_blocks(blocks, dom, values["fluid"]["spacing"], source)
     geometry.check_obstacles(values["obstacle"], dom, source)
-    geometry.check_emitters(values["emitter"], dom, source)
+    spacing = values["fluid"]["spacing"]
+    geometry.check_emitters(values["emitter"], dom, values["obstacle"], spacing, source)
+    geometry.check_fluid_outside_obstacles(blocks, values["obstacle"], spacing, bool(values["emitter"]),
+                                           source)
 
 
 def _check_render(values: dict, source: str) -> None:
@@ -299,6 +303,38 @@ def _check_render(values: dict, source: str) -> None:
             if render[name] % 2:
                 raise UserError(f"expected an even number of pixels (H.264 with yuv420p needs even frame "
                                 f"sizes), got {render[name]}", source=source, key=f"render.{name}")
+
+
+def _check_emitters(values: dict, derived: set, source: str) -> None:
+    """Each emitter adds at least one particle while the run lasts, and all of them together no more
+    than the container holds at rest (its volume, less the obstacles', over Δx^dim) with the blocks'
+    fluid: beyond that the fluid could only be compressed without bound."""
+    end = values["simulation"]["duration"]
+    for i, t in enumerate(values["emitter"]):
+        if t["start"] >= end:
+            raise UserError(f"starts at {t['start']:g} s, at or after the end of the run (simulation.duration "
+                            f"= {end:g} s): expected an emitter that runs", source=source, key=f"emitter.{i}.start")
+        if t["capacity"] < 1:
+            key = f"emitter.{i}.rate" if f"emitter.{i}.capacity" in derived else f"emitter.{i}.capacity"
+            raise UserError(f"emits no particle between start = {t['start']:g} s and stop = {t['stop']:g} s at "
+                            f"{t['rate']:g} per second: expected at least one", source=source, key=key)
+    if not values["emitter"]:
+        return
+    dom, spacing = values["domain"], values["fluid"]["spacing"]
+    volume = math.prod(hi - lo for lo, hi in zip(dom["lower"], dom["upper"]))
+    volume -= sum(geometry.obstacle_volume(o, dom) for o in values["obstacle"])
+    holds = volume / spacing ** len(dom["lower"])
+    blocks = limits.particle_count({**values, "emitter": []})
+    # What each emitter adds while the run lasts: its capacity, or rate × its time within the run.
+    adds = [min(t["capacity"], math.floor(t["rate"] * (min(t["stop"], end) - t["start"]) + 1e-9))
+            for t in values["emitter"]]
+    if blocks + sum(adds) > holds:
+        i = adds.index(max(adds))
+        key = f"emitter.{i}.capacity" if f"emitter.{i}.capacity" not in derived else f"emitter.{i}.rate"
+        raise UserError(f"the emitters add {sum(adds):,} particles by t = {end:g} s to the blocks' {blocks:,}, "
+                        f"but the container holds about {holds:,.0f} at rest (its volume less the obstacles', "
+                        f"over fluid.spacing^dim): expected at most {max(0, math.floor(holds + 1e-6) - blocks):,} "
+                        f"emitted (a lower rate, an earlier stop or a capacity)", source=source, key=key)
 
 
 def _derive(values: dict, missing: set, given: set, source: str) -> None:

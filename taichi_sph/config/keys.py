@@ -242,7 +242,7 @@ PARAMS: list[Param] = [
     P("emitter.stop", "float", DERIVED, "when it stops; derived: simulation.duration", "s", lo=0.0),
     P("emitter.capacity", "int", DERIVED,
       "most particles it adds (slots reserved when the scene is built); derived: rate × (stop − start)",
-      lo=0),
+      lo=1),
     P("emitter.enabled", "bool", True, "emits from the start (a window can switch it)"),
     # --- render -----------------------------------------------------------------------------
     P("render.width", "int", 1280, "frame width", "px", lo=16, hi=8192),
