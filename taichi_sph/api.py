@@ -102,6 +102,9 @@ class Simulation:
     """
 
     def __init__(self, cfg: config.Config, arch: str):
+        if not isinstance(cfg, config.Config):
+            raise TypeError(f"taichi_sph.Simulation: cfg: expected a resolved config (taichi_sph.load makes "
+                            f"the Simulation), got {type(cfg).__name__}")
         _on_taichi_thread("taichi_sph.Simulation")
         from .simulation import Simulation as Core
 

@@ -72,7 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--save-state", type=_path, metavar="FILE.npz",
                    help="write the final state on exit (the arrays of final_state.npz)")
     p.add_argument("--record", type=_path, metavar="FILE.mp4", help="record what the window shows to an MP4")
-    _add_overwrite(p, "--record")
+    _add_overwrite(p, "--record, --save-state or --record-input")
     p.add_argument("--record-input", type=_path, metavar="FILE",
                    help="record the session's inputs, for `run CONFIG --replay FILE`")
     p.add_argument("--substeps", type=int, metavar="N",

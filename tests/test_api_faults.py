@@ -40,6 +40,7 @@ def calls(sim):
     """(name, function of one value) for every public function and argument of the API."""
     return [
         ("load(source)", lambda v: taichi_sph.load(v)),
+        ("Simulation(cfg)", lambda v: taichi_sph.Simulation(v, "cpu")),
         ("load(overrides)", lambda v: taichi_sph.load(tomllib.loads(SCENE), v)),
         ("load(override value)", lambda v: taichi_sph.load(tomllib.loads(SCENE), {"fluid.viscosity": v})),
         ("load(override key)", lambda v: taichi_sph.load(tomllib.loads(SCENE), {v: 1.0})),

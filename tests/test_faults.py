@@ -555,8 +555,9 @@ def test_batch_never_writes_a_run_log_through_a_link(tmp_path):
     assert victim.read_text() == "precious"
 
 
+@pytest.mark.parametrize("flag", ["--record", "--save-state", "--record-input"])
 @pytest.mark.parametrize("kind", ["foreign file", "link"])
-def test_view_record_never_overwrites_a_file_it_did_not_write(tmp_path, kind):
+def test_view_never_overwrites_a_file_it_did_not_write(tmp_path, kind, flag):
     victim = tmp_path / "victim.mp4"
     victim.write_text("precious")
     target = tmp_path / "take.mp4"
@@ -564,9 +565,11 @@ def test_view_record_never_overwrites_a_file_it_did_not_write(tmp_path, kind):
         target.symlink_to(victim)
     else:
         target.write_text("precious")
-    line = error_line(taichi_sph("view", tiny_scene(tmp_path), "--record", target, timeout=60))
-    assert "--record" in line and ("symbolic link" if kind == "link" else "no taichi-sph run wrote") in line
+    before = _snapshot(tmp_path)
+    line = error_line(taichi_sph("view", tiny_scene(tmp_path), flag, target, timeout=60))
+    assert flag in line and ("symbolic link" if kind == "link" else "no taichi-sph run wrote") in line
     assert victim.read_text() == "precious" and target.read_text() == "precious"
+    assert _snapshot(tmp_path) == {**before, "scene.toml": (tmp_path / "scene.toml").read_bytes()}
 
 
 def test_a_second_run_into_the_same_folder_is_refused_naming_the_first(tmp_path):

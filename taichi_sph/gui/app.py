@@ -87,23 +87,41 @@ def view(cfg, arch: str, max_frames: int | None = None, save_state: str | None =
         folder = os.path.dirname(os.path.abspath(path)) if path else None
         if folder and not (os.path.isdir(folder) and os.access(folder, os.W_OK)):
             raise UserError(f"cannot write {path}: expected an existing, writable folder", source=flag)
-    # The recording's folder is owned as a run's is (outdir.py): locked, no links, nothing clobbered;
-    # a folder refused is bad input, found before the window is tried.
-    owned = (OutputDir(os.path.dirname(record) or ".", (os.path.basename(record),), flag="--record",
-                       clear=False, overwrite=overwrite) if record else None)
-    if owned is not None:
-        owned.check()  # creates nothing: a refused window leaves nothing in the folder
+    # The folders of the files it writes are owned as a run's is (outdir.py): locked, no links,
+    # nothing of the user's overwritten; a folder refused is bad input, found before the window is tried.
+    owned = _output_folders(((save_state, "--save-state"), (record, "--record"),
+                             (record_input, "--record-input")), overwrite)
+    for folder in owned:
+        folder.check()  # creates nothing: a refused window leaves nothing in the folder
     # Asked before Taichi: GLFW ends the process itself when DISPLAY names no server (display.py).
     problem = display.problem()
     if problem is not None:
         raise WindowUnavailable(f"{problem}: expected a desktop session; `taichi-sph run CONFIG` works "
                                 f"without one", source="view")
-    with contextlib.nullcontext() if owned is None else owned:
+    with contextlib.ExitStack() as stack:
+        for folder in owned:
+            stack.enter_context(folder)
+            for name in folder.claims:  # listed now: the input log is written by a plain open()
+                folder.claim(os.path.join(folder.root, name))
         runtime.init(arch)
         ensure_runtime_dir()
         app = App(cfg, max_frames=max_frames, save_state=save_state, record=record,
                   record_input=record_input, substeps=substeps)
         return app.run()
+
+
+def _output_folders(outputs, overwrite: bool) -> list[OutputDir]:
+    """An OutputDir per folder that the given (path, flag) outputs write into, claiming their names."""
+    folders: dict[str, list] = {}
+    for path, flag in outputs:
+        if path is None:
+            continue
+        folder, name = os.path.split(os.path.abspath(path))
+        if any(name == other for other, _ in folders.get(folder, [])):
+            raise UserError(f"{path} is named by two flags: expected a file of its own for each", source=flag)
+        folders.setdefault(folder, []).append((name, flag))
+    return [OutputDir(folder, [name for name, _ in names], flag=" and ".join(f for _, f in names),
+                      clear=False, overwrite=overwrite) for folder, names in folders.items()]
 
 
 class App:
