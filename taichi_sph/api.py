@@ -16,7 +16,6 @@ See the README's "Python API" section and apps/api_example.py.
 """
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 import numbers
@@ -260,8 +259,7 @@ class Simulation:
         if key not in self._renderers:
             from .render.offscreen import make_renderer
 
-            self._renderers[key] = make_renderer(_RenderedAs(self.core, settings), settings,
-                                                 self.config.source)
+            self._renderers[key] = make_renderer(self.core, settings, self.config.source)
         return self._renderers[key]
 
 
@@ -288,18 +286,6 @@ def render(sim: Simulation, width: int = 1280, height: int = 720, **render_keys)
         settings[name] = config.check_value(BY_KEY[f"render.{name}"], _plain(value, f"render: {name}", _Budget()),
                                             sim.dim, "render", name)
     return sim._renderer(settings).render()
-
-
-class _RenderedAs:
-    """The core simulation as a renderer sees it, with other render.* settings: renderers read those
-    from `sim.config`, and everything else live from the simulation itself."""
-
-    def __init__(self, core, settings: dict):
-        self._core = core
-        self.config = dataclasses.replace(core.config, values={**core.config.values, "render": settings})
-
-    def __getattr__(self, name):
-        return getattr(self._core, name)
 
 
 def _start_taichi(arch: str) -> str:

@@ -21,7 +21,7 @@ class SoftwareDrawing:
     name = "software"
 
     def __init__(self, view):
-        self.renderer = SoftwareRenderer(view.sim, view.width, view.height, view.color_by, view=view)
+        self.renderer = SoftwareRenderer(view.sim, view=view)
 
     def draw(self, window, color_by: str):
         self.renderer.draw(color_by)

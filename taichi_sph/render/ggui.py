@@ -53,16 +53,32 @@ class AutoRange:
         return self.hi
 
 
+def render_settings(sim, width: int | None = None, height: int | None = None, color_by: str | None = None,
+                    **render) -> dict:
+    """The one route for render settings: `render.*` keys by their short names, the scene's config
+    giving those not passed (None: not passed). Every renderer and view takes them so."""
+    settings = dict(sim.config["render"])
+    given = {"width": width, "height": height, "color_by": color_by, **render}
+    unknown = sorted(set(given) - set(settings))
+    if unknown:
+        raise TypeError(f"not render keys: {', '.join(unknown)} (render.* takes {', '.join(settings)})")
+    settings.update((k, v) for k, v in given.items() if v is not None)
+    return settings
+
+
 @ti.data_oriented
 class ParticleView:
-    def __init__(self, sim, width: int, height: int, color_by: str = "speed"):
+    def __init__(self, sim, width: int | None = None, height: int | None = None, color_by: str | None = None,
+                 **render):
+        """Render settings as render_settings() takes them (the scene's, where not passed)."""
         self.sim = sim
         self.particles = sim.particles
         self.dim = sim.dim
-        self.width, self.height = width, height
-        self.color_by = color_by
-        self.style = sim.config["render"]["style"]  # "particles", or 3D "surface" (software renderer)
-        dom, render = sim.config["domain"], sim.config["render"]
+        self.settings = render = render_settings(sim, width, height, color_by, **render)
+        self.width, self.height = render["width"], render["height"]
+        self.color_by = color_by = render["color_by"]
+        self.style = render["style"]  # "particles", or 3D "surface" (software renderer)
+        dom = sim.config["domain"]
         self.lower = [float(a) for a in dom["lower"]]
         self.upper = [float(a) for a in dom["upper"]]
         self.rest_density = float(sim.config["fluid"]["rest_density"])

@@ -9,7 +9,7 @@ import time
 import numpy as np
 
 from ..errors import UserError
-from .ggui import ParticleView, ensure_runtime_dir
+from .ggui import ParticleView, ensure_runtime_dir, render_settings
 
 
 IMGUI_INI = "imgui.ini"
@@ -18,9 +18,13 @@ IMGUI_INI = "imgui.ini"
 class OffscreenRenderer:
     name = "ggui"
 
-    def __init__(self, sim, width: int, height: int, color_by: str):
+    def __init__(self, sim, width: int | None = None, height: int | None = None, color_by: str | None = None,
+                 **render):
+        """Render settings as ggui.render_settings takes them (the scene's, where not passed)."""
         import taichi as ti
 
+        settings = render_settings(sim, width, height, color_by, **render)
+        width, height = settings["width"], settings["height"]
         ensure_runtime_dir()
         self._ini_was_there = os.path.exists(IMGUI_INI)
         # Taichi's C++ layer prints its own lines when Vulkan is missing: keep them for our message.
@@ -34,7 +38,7 @@ class OffscreenRenderer:
             said = " ".join(line.strip() for line in captured.text.splitlines() if line.strip())
             raise VulkanUnavailable(f"{failure}" + (f"; {said}" if said else ""))
         captured.replay()
-        self.view = ParticleView(sim, width, height, color_by)
+        self.view = ParticleView(sim, **settings)
 
     def render(self) -> np.ndarray:
         """The current state as an (height, width, 3) uint8 image, top row first."""
@@ -55,31 +59,31 @@ class VulkanUnavailable(RuntimeError):
 
 
 def make_renderer(sim, render: dict, source: str = "<config>"):
-    """The renderer `render.renderer` asks for. `auto`: where GGUI can render, both are timed on the
+    """The renderer `render.renderer` asks for, drawing with the settings `render` (the render.* keys
+    by their short names: the scene's `config["render"]`, or the Python API's). `auto`: where GGUI can render, both are timed on the
     first frames and the faster kept (`measured_ms` on it says what each took); where it cannot, the
     software renderer, which `auto` says once on stderr."""
     from .software import SoftwareRenderer
 
-    args = (sim, render["width"], render["height"], render["color_by"])
     choice = render["renderer"]
     if render["style"] == "surface" and sim.dim == 3:  # a style only the software renderer draws
         if choice == "ggui":
             raise UserError('render.style = "surface" is drawn by the software renderer only: expected '
                             '"auto" or "software"', source=source, key="render.renderer")
-        return SoftwareRenderer(*args)
+        return SoftwareRenderer(sim, **render)
     if choice == "software":
-        return SoftwareRenderer(*args)
+        return SoftwareRenderer(sim, **render)
     try:
-        ggui = OffscreenRenderer(*args)
+        ggui = OffscreenRenderer(sim, **render)
     except VulkanUnavailable as e:
         if choice == "ggui":
             raise UserError(f'"ggui" needs Vulkan, which is not available here ({e}): expected "auto" or '
                             f'"software"', source=source, key="render.renderer") from None
         print(f"note: GGUI cannot render here ({e}); using the software renderer", file=sys.stderr)
-        return SoftwareRenderer(*args)
+        return SoftwareRenderer(sim, **render)
     if choice == "ggui":
         return ggui
-    candidates = {"ggui": ggui, "software": SoftwareRenderer(*args)}
+    candidates = {"ggui": ggui, "software": SoftwareRenderer(sim, **render)}
     name, seconds = fastest({k: r.render for k, r in candidates.items()})
     for other, renderer in candidates.items():
         if other != name:

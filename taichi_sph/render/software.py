@@ -47,12 +47,14 @@ HALFWAY = _unit((LIGHT[0], LIGHT[1], LIGHT[2] + 1.0))  # Blinn's half vector, fo
 class SoftwareRenderer:
     name = "software"
 
-    def __init__(self, sim, width: int, height: int, color_by: str, view: ParticleView | None = None):
-        """`view`: draw from this one (the window's, which it reframes and recolours), else a new one."""
-        self.view = view = view or ParticleView(sim, width, height, color_by)
+    def __init__(self, sim, width: int | None = None, height: int | None = None, color_by: str | None = None,
+                 view: ParticleView | None = None, **render):
+        """`view`: draw from this one (the window's, which it reframes and recolours), else a new one
+        with these render settings (ggui.render_settings: the scene's, where not passed)."""
+        self.view = view = view or ParticleView(sim, width, height, color_by, **render)
         self.particles = view.particles
         self.dim = view.dim
-        self.width, self.height = width, height
+        self.width, self.height = width, height = view.width, view.height
         # The frame, a pixel per u32 (r | g << 8 | b << 16): read back as bytes, with no conversion.
         self.rgb = ti.field(ti.u32, (height, width))
         self.depth = ti.field(ti.i32, (height, width))
