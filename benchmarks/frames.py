@@ -35,15 +35,20 @@ def reference_renderer(rev: str):
     if os.path.isfile(rev):  # a file of another version, e.g. one being tried out
         source = Path(rev).read_text()
     else:
-        source = subprocess.run(["git", "show", f"{rev}:taichi_sph/render/software.py"], cwd=ROOT,
-                                capture_output=True, text=True, check=True).stdout
+        # The package was taichi_sph/render/ before it was taichi_sph/rendering/.
+        shown = [subprocess.run(["git", "show", f"{rev}:taichi_sph/{package}/software.py"], cwd=ROOT,
+                                capture_output=True, text=True) for package in ("rendering", "render")]
+        found = [r for r in shown if r.returncode == 0]
+        if not found:
+            raise SystemExit(f"no software.py at {rev}: {shown[-1].stderr.strip()}")
+        source = found[0].stdout
     # Taichi reads a kernel's source back from its file, so the old module must be a real file.
     path = Path(tempfile.mkdtemp()) / "software_reference.py"
     path.write_text(source)
-    name = "taichi_sph.render._software_reference"
+    name = "taichi_sph.rendering._software_reference"
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
-    module.__package__ = "taichi_sph.render"
+    module.__package__ = "taichi_sph.rendering"
     sys.modules[name] = module
     spec.loader.exec_module(module)
     return module.SoftwareRenderer
@@ -78,7 +83,7 @@ def main():
 
     from taichi_sph import runtime
     from taichi_sph.config import load
-    from taichi_sph.render.software import SoftwareRenderer
+    from taichi_sph.rendering.software import SoftwareRenderer
     from taichi_sph.simulation import Simulation
 
     runtime.init(args.arch)
@@ -95,7 +100,7 @@ def main():
             renderers["software surface"] = SoftwareRenderer(*size)
             renderers["software surface"].view.style = "surface"
         if not args.no_ggui:
-            from taichi_sph.render.offscreen import OffscreenRenderer, VulkanUnavailable
+            from taichi_sph.rendering.offscreen import OffscreenRenderer, VulkanUnavailable
 
             try:
                 renderers["ggui"] = OffscreenRenderer(*size)

@@ -2,8 +2,8 @@
 
 The Python API (api.py): `load`, `render` and the `Simulation` they work on. They are imported on
 first use, so that `import taichi_sph` (and the command line's start) stays cheap, and Taichi
-starts only with the first `load`. `taichi_sph.render` is also the name of the renderers' package,
-which is callable for that reason (render/__init__.py).
+starts only with the first `load`. (The renderers' package is `rendering`, so that nothing else
+holds the name `taichi_sph.render`.)
 """
 import os
 
@@ -18,10 +18,6 @@ _API = ("load", "render", "Simulation")
 
 
 def __getattr__(name):
-    if name == "render":  # the package, callable as api.render; importing it sets the attribute
-        import importlib
-
-        return importlib.import_module(f"{__name__}.render")
     if name in _API:
         from . import api
 

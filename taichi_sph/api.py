@@ -257,7 +257,7 @@ class Simulation:
     def _renderer(self, settings: dict):
         key = tuple(sorted(settings.items()))
         if key not in self._renderers:
-            from .render.offscreen import make_renderer
+            from .rendering.offscreen import make_renderer
 
             self._renderers[key] = make_renderer(self.core, settings, self.config.source)
         return self._renderers[key]

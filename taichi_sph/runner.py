@@ -57,7 +57,7 @@ class Outputs:
         output, render = cfg["output"], cfg["render"]
         self.renderer = self.video = self.vtk = None
         if output["video"] or output["frames"]:
-            from .render.offscreen import make_renderer
+            from .rendering.offscreen import make_renderer
 
             self.renderer = make_renderer(sim, render, cfg.source)
         for folder in ("frames", "states", "ply"):

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 
 from taichi_sph.config.keys import format_value
-from taichi_sph.render.ggui import BACKGROUND, BOX_COLOR
+from taichi_sph.rendering.ggui import BACKGROUND, BOX_COLOR
 
 BG = np.array(BACKGROUND) * 255
 BOX = np.array(BOX_COLOR) * 255

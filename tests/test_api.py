@@ -247,3 +247,19 @@ def test_the_example_notebook_runs(tmp_path):
                             cwd=tmp_path, env={**os.environ, "MPLBACKEND": "Agg"})
     assert result.returncode == 0, result.stderr
     assert "particles; highest:" in result.stdout
+
+
+def test_render_is_the_api_function_whatever_is_imported_and_the_renderers_import_no_api():
+    # The renderers' package has a name of its own: importing its modules leaves taichi_sph.render
+    # the API's function (a package named `render` took the attribute over, and had to be callable).
+    code = ("import taichi_sph, taichi_sph.rendering.offscreen, taichi_sph.api as api; "
+            "import sys; sys.exit(taichi_sph.render is not api.render)")
+    assert subprocess.run([sys.executable, "-c", code], timeout=120).returncode == 0
+    import ast
+
+    for path in (REPO / "taichi_sph" / "rendering").glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                module = "." * node.level + (node.module or "")
+                assert module.lstrip(".").split(".")[0] not in ("api", "cli", "gui", "runner", "batch"), (
+                    path.name, module)

@@ -143,14 +143,14 @@ def test_the_renderer_draws_obstacles(kind):
     sim = simulation(dam_onto_obstacles(2, "pbf", "reflect"))
     if kind == "ggui":
         try:
-            from taichi_sph.render.offscreen import OffscreenRenderer
+            from taichi_sph.rendering.offscreen import OffscreenRenderer
             renderer = OffscreenRenderer(sim, 400, 240, "speed")
         except Exception as e:  # no Vulkan here
             skip_or_fail(f"GGUI offscreen rendering is not available: {e}")
     else:
-        from taichi_sph.render.software import SoftwareRenderer
+        from taichi_sph.rendering.software import SoftwareRenderer
         renderer = SoftwareRenderer(sim, 400, 240, "speed")
-    from taichi_sph.render.obstacle_mesh import COLOR
+    from taichi_sph.rendering.obstacle_mesh import COLOR
 
     image = renderer.render().astype(float) / 255.0
     view = renderer.view
@@ -165,8 +165,8 @@ def test_the_renderer_draws_obstacles(kind):
 
 
 def test_the_software_renderer_draws_3d_obstacles_lit_and_depth_tested():
-    from taichi_sph.render.obstacle_mesh import COLOR
-    from taichi_sph.render.software import SoftwareRenderer
+    from taichi_sph.rendering.obstacle_mesh import COLOR
+    from taichi_sph.rendering.software import SoftwareRenderer
 
     sim = simulation(dam_onto_obstacles(3, "pbf", "reflect"))
     renderer = SoftwareRenderer(sim, 320, 240, "speed")

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from taichi_sph.config import resolve
-from taichi_sph.render.offscreen import OffscreenRenderer, VulkanUnavailable
-from taichi_sph.render.software import SoftwareRenderer
+from taichi_sph.rendering.offscreen import OffscreenRenderer, VulkanUnavailable
+from taichi_sph.rendering.software import SoftwareRenderer
 from taichi_sph.simulation import Simulation
 
 from cli_helpers import fluid_mask, taichi_sph, tiny_2d
@@ -119,7 +119,7 @@ def test_ggui_forced_without_vulkan_is_a_clear_error(tmp_path):
 
 def test_a_fixed_colour_scale_is_kept():
     # render.color_max far above every speed: all the fluid is the colour map's slow end.
-    from taichi_sph.render.colormap import WATER
+    from taichi_sph.rendering.colormap import WATER
 
     sim = scene(2)
     sim.config["render"]["color_max"] = 1e6
@@ -131,7 +131,7 @@ def test_a_fixed_colour_scale_is_kept():
 
 def test_the_surface_style_draws_water_where_the_particles_project_and_nothing_elsewhere():
     from taichi_sph.gui.camera import project
-    from taichi_sph.render.ggui import BACKGROUND, BOX_COLOR
+    from taichi_sph.rendering.ggui import BACKGROUND, BOX_COLOR
 
     sim = scene(3)
     sim.advance(400)

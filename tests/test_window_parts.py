@@ -21,7 +21,7 @@ def test_ray_through_a_pixel_passes_through_what_is_drawn_there():
     import taichi as ti
 
     from taichi_sph.gui import camera
-    from taichi_sph.render.ggui import ensure_runtime_dir
+    from taichi_sph.rendering.ggui import ensure_runtime_dir
 
     ensure_runtime_dir()
     width, height = 320, 200
@@ -93,7 +93,7 @@ class FakeWindow:
 
 @pytest.fixture(scope="module")
 def pointer_setup():
-    from taichi_sph.render.ggui import ParticleView
+    from taichi_sph.rendering.ggui import ParticleView
 
     sim = simulation(TANK)
     view = ParticleView(sim, 400, 300)
@@ -279,8 +279,8 @@ def test_a_renderer_asked_for_by_name_is_used_from_the_first_frame():
 @pytest.mark.parametrize("dim", [2, 3])
 def test_the_scene_is_framed_beside_the_panel_and_in_the_whole_window_without_it(dim):
     from taichi_sph.gui import camera
-    from taichi_sph.render.ggui import ParticleView
-    from taichi_sph.render.software import _box_corners
+    from taichi_sph.rendering.ggui import ParticleView
+    from taichi_sph.rendering.software import _box_corners
 
     blocks = [{"lower": [0.0] * dim, "upper": [0.4, 0.3, 0.3][:dim]}]
     sim = simulation(scene(dim, blocks, fluid__spacing=0.05, domain__upper=[2.4, 1.4, 0.8][:dim]))

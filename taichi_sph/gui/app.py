@@ -18,7 +18,7 @@ from ..errors import Interrupted, UserError
 from ..io import files
 from ..io.outdir import OutputDir
 from ..paths import REPO_ROOT
-from ..render.ggui import ParticleView, ensure_runtime_dir
+from ..rendering.ggui import ParticleView, ensure_runtime_dir
 from ..simulation import Simulation
 from .camera import OrbitCamera
 from .controls import PLACE, Panel, Requests, handle_keys, live_keys, next_color

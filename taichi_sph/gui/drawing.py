@@ -2,7 +2,7 @@
 through `canvas.set_image`. With `render.renderer = "auto"` the window times both on its first frames
 and keeps the faster: which one wins depends on the machine (on a CPU with lavapipe, the software
 renderer by far; with a GPU's Vulkan driver, likely GGUI), so it is measured, not guessed."""
-from ..render.software import SoftwareRenderer
+from ..rendering.software import SoftwareRenderer
 
 TRIALS = 3  # timed frames per renderer, after one untimed frame each (compiling, first uploads)
 
