@@ -231,7 +231,7 @@ def check_emitters(tables: list, domain: dict, obstacles: list, spacing: float, 
                                 f"({0.5 * spacing:g} m)", source=source, key=f"emitter.{i}.position")
 
 
-EXACT_POINTS = 2_000_000  # lattice sites counted one by one; more are judged by the blocks' corners
+EXACT_POINTS = 200_000  # lattice sites counted one by one (a few ms); more: judged by the corners
 
 
 def check_fluid_outside_obstacles(blocks: list, obstacles: list, spacing: float, emitters: bool,

@@ -185,7 +185,7 @@ def test_the_software_renderer_draws_3d_obstacles_lit_and_depth_tested():
     assert shade.max() - shade.min() > 0.1, image[row, col]
 
 
-@pytest.mark.parametrize("spacing", [0.01, 1e-4])  # every lattice site counted; a block's corners
+@pytest.mark.parametrize("spacing", [0.01, 3e-4])  # every lattice site counted; a block's corners
 def test_an_obstacle_covering_all_the_fluid_is_refused_only_when_it_covers_all(spacing):
     from taichi_sph.geometry import EXACT_POINTS, check_fluid_outside_obstacles, lattice_counts
 
