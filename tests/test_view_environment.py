@@ -84,3 +84,16 @@ def test_the_scene_list_takes_any_file_names(tmp_path):
         assert label.isprintable() and label.strip() and "##" not in label
         assert len(label) <= MAX_SCENE_LABEL and os.path.isfile(path)
     assert "a%s%n#_b" in labels and "bad\ufffd\ufffd" in labels
+
+
+def test_view_refuses_a_users_file_whatever_its_name_holds(tmp_path):
+    # The names claimed are glob patterns inside outdir.py: a name with [, ] or * must match itself.
+    from taichi_sph.errors import UserError
+    from taichi_sph.gui.app import _output_folders
+
+    for name in ("take[1].mp4", "a*b.npz", "q?.jsonl"):
+        (tmp_path / name).write_text("the user's")
+        (folder,) = _output_folders([(str(tmp_path / name), "--record")], overwrite=False)
+        with pytest.raises(UserError, match="no taichi-sph run wrote it"):
+            folder.check()
+        assert (tmp_path / name).read_text() == "the user's"

@@ -6,6 +6,7 @@ ring; record the frame if asked; show it. The Simulation is the one `run` builds
 config, so the window shows the same physics as headless runs, whatever the solver.
 """
 import contextlib
+import glob
 import os
 import sys
 import time
@@ -16,6 +17,7 @@ import taichi as ti
 from .. import config, display, runtime
 from ..errors import Interrupted, UserError
 from ..io import files
+from ..io import outdir
 from ..io.outdir import OutputDir
 from ..paths import REPO_ROOT
 from ..rendering.ggui import ParticleView, ensure_runtime_dir
@@ -101,8 +103,9 @@ def view(cfg, arch: str, max_frames: int | None = None, save_state: str | None =
     with contextlib.ExitStack() as stack:
         for folder in owned:
             stack.enter_context(folder)
-            for name in folder.claims:  # listed now: the input log is written by a plain open()
-                folder.claim(os.path.join(folder.root, name))
+        for path in (save_state, record, record_input):  # listed now: the input log is written by a
+            if path is not None:                         # plain open()
+                outdir.claim(path)
         runtime.init(arch)
         ensure_runtime_dir()
         app = App(cfg, max_frames=max_frames, save_state=save_state, record=record,
@@ -120,7 +123,8 @@ def _output_folders(outputs, overwrite: bool) -> list[OutputDir]:
         if any(name == other for other, _ in folders.get(folder, [])):
             raise UserError(f"{path} is named by two flags: expected a file of its own for each", source=flag)
         folders.setdefault(folder, []).append((name, flag))
-    return [OutputDir(folder, [name for name, _ in names], flag=" and ".join(f for _, f in names),
+    # Claims are glob patterns: a name of the user's such as "take[1].mp4" is escaped to be itself.
+    return [OutputDir(folder, [glob.escape(name) for name, _ in names], flag=" and ".join(f for _, f in names),
                       clear=False, overwrite=overwrite) for folder, names in folders.items()]
 
 
