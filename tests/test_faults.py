@@ -248,10 +248,16 @@ def test_values_that_resolved_but_could_not_start_are_refused(key, value):
 
 def test_an_emitter_counts_in_the_memory_check():
     raw = copy.deepcopy(BASE)
-    raw["emitter"][0]["rate"] = 1e15  # capacity derived: 1e15 × 0.5 s
+    # Slots reserved beyond what the run emits (which must fit the container): memory still counts them.
+    raw["emitter"][0].update(rate=100.0, capacity=3 * 10**9)
     with pytest.raises(UserError) as e:
         config.resolve(raw, "scene.toml")
-    assert e.value.key == "emitter.0.rate" and "emitters' slots included" in str(e.value)
+    assert e.value.key == "emitter.0.capacity" and "emitters' slots included" in str(e.value)
+    raw["emitter"][0]["rate"] = 1e15
+    del raw["emitter"][0]["capacity"]  # derived: 1e15 × 0.5 s, more than the container holds
+    with pytest.raises(UserError, match="the container holds about") as e:
+        config.resolve(raw, "scene.toml")
+    assert e.value.key == "emitter.0.rate"
     assert limits.particle_count(config.resolve(copy.deepcopy(BASE), "s.toml").values) > 240
 
 
