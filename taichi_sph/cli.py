@@ -5,11 +5,11 @@ Commands are thin: each parses its flags, loads the config and hands over to its
 from __future__ import annotations
 
 import argparse
-import contextlib
 import os
 import signal
 import sys
 
+from .display import imgui_ini_kept
 from .errors import RESOURCE_EXIT, Diverged, Interrupted, UserError, is_allocation_failure, resource_text
 from .paths import DEFAULT_CONFIG, find_config
 
@@ -228,39 +228,6 @@ def dispatch(args) -> int:
 
         return validate(args)
     raise UserError(f"unknown command {args.command!r}")
-
-
-IMGUI_INI = "imgui.ini"
-
-
-@contextlib.contextmanager
-def imgui_ini_kept():
-    """The window's Dear ImGui (inside Taichi's GGUI) saves its panel layout to imgui.ini in the working
-    folder, a name Taichi offers no way to change; the folder is the user's, so what stood there
-    before the window (or nothing) is what stays after it."""
-    try:
-        with open(IMGUI_INI, "rb") as f:
-            before = f.read()
-    except FileNotFoundError:
-        before = None
-    except OSError:  # a folder or an unreadable file of that name: ImGui cannot write it either
-        yield
-        return
-    try:
-        yield
-    finally:
-        try:
-            if before is None:
-                if os.path.isfile(IMGUI_INI) and not os.path.islink(IMGUI_INI):
-                    os.remove(IMGUI_INI)
-            else:
-                with open(IMGUI_INI, "rb") as f:
-                    changed = f.read() != before
-                if changed:  # written back as ImGui wrote it (through a link, if one stands there)
-                    with open(IMGUI_INI, "wb") as f:
-                        f.write(before)
-        except OSError:
-            pass
 
 
 def default_demo() -> int:

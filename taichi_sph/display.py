@@ -1,11 +1,15 @@
-"""Is there a display to open a window on? Asked before Taichi's GLFW is: GLFW ends the whole process
-(exit 1, "cannot initialize GLFW") when DISPLAY names no X server, so no `except` could catch it.
+"""The window's environment: what it needs there, and what its libraries leave there.
 
+Is there a display to open a window on? Asked before Taichi's GLFW is: GLFW ends the whole process
+(exit 1, "cannot initialize GLFW") when DISPLAY names no X server, so no `except` could catch it.
 `problem()` says what is missing, in words, or None. It only looks for the server's socket and
 connects to it (no X library, no handshake): a server that answers but refuses us is left to GLFW.
+
+GGUI's Dear ImGui writes imgui.ini into the working folder: `imgui_ini_kept` puts back what was there.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import socket
@@ -77,3 +81,36 @@ def _connect_unix(display: str, path: str, server: str = "X server") -> str | No
 
 def _why(e: BaseException) -> str:
     return getattr(e, "strerror", None) or str(e) or type(e).__name__
+
+
+IMGUI_INI = "imgui.ini"
+
+
+@contextlib.contextmanager
+def imgui_ini_kept():
+    """The window's Dear ImGui (inside Taichi's GGUI) saves its panel layout to imgui.ini in the working
+    folder, a name Taichi offers no way to change; the folder is the user's, so what stood there
+    before the window (or nothing) is what stays after it."""
+    try:
+        with open(IMGUI_INI, "rb") as f:
+            before = f.read()
+    except FileNotFoundError:
+        before = None
+    except OSError:  # a folder or an unreadable file of that name: ImGui cannot write it either
+        yield
+        return
+    try:
+        yield
+    finally:
+        try:
+            if before is None:
+                if os.path.isfile(IMGUI_INI) and not os.path.islink(IMGUI_INI):
+                    os.remove(IMGUI_INI)
+            else:
+                with open(IMGUI_INI, "rb") as f:
+                    changed = f.read() != before
+                if changed:  # written back as ImGui wrote it (through a link, if one stands there)
+                    with open(IMGUI_INI, "wb") as f:
+                        f.write(before)
+        except OSError:
+            pass

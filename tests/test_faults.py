@@ -510,7 +510,7 @@ def test_a_refused_run_leaves_nothing_behind_and_a_listed_folder_is_cleared(tmp_
 
 @pytest.mark.parametrize("before", [None, b"[Window][Panel]\nPos=1,1\n"], ids=["absent", "the user's"])
 def test_the_windows_imgui_ini_in_the_working_folder_is_left_as_it_was(tmp_path, monkeypatch, before):
-    from taichi_sph.cli import IMGUI_INI, imgui_ini_kept
+    from taichi_sph.display import IMGUI_INI, imgui_ini_kept
 
     monkeypatch.chdir(tmp_path)
     if before is not None:

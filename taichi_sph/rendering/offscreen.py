@@ -8,11 +8,9 @@ import time
 
 import numpy as np
 
+from ..display import IMGUI_INI
 from ..errors import UserError
 from .ggui import ParticleView, ensure_runtime_dir, render_settings
-
-
-IMGUI_INI = "imgui.ini"
 
 
 class OffscreenRenderer:
