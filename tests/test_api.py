@@ -94,15 +94,13 @@ def test_step_adds_dt_per_step_and_advance_to_lands_within_half_a_step(sim):
     assert sim.step_count == 7 and sim.time == pytest.approx(7 * dt, rel=1e-9)
     state = sim.state()
     assert state["step"] == 7 and state["time"] == sim.time
-    sim.step(0)
-    assert sim.step_count == 7
     sim.advance_to(0.05)
     assert abs(sim.time - 0.05) <= 0.5 * dt and sim.step_count == round(0.05 / dt)
     steps = sim.step_count
     sim.advance_to(0.01)  # the past: no step
     assert sim.step_count == steps
-    for bad in (-1, 1.5, True):
-        with pytest.raises(ValueError, match="whole number of steps"):
+    for bad, error in ((0, ValueError), (-1, ValueError), (1.5, TypeError), (True, TypeError)):
+        with pytest.raises(error, match="sim.step: n: expected a whole number of steps"):
             sim.step(bad)
 
 
@@ -249,3 +247,19 @@ def test_the_example_notebook_runs(tmp_path):
                             cwd=tmp_path, env={**os.environ, "MPLBACKEND": "Agg"})
     assert result.returncode == 0, result.stderr
     assert "particles; highest:" in result.stdout
+
+
+def test_render_is_the_api_function_whatever_is_imported_and_the_renderers_import_no_api():
+    # The renderers' package has a name of its own: importing its modules leaves taichi_sph.render
+    # the API's function (a package named `render` took the attribute over, and had to be callable).
+    code = ("import taichi_sph, taichi_sph.rendering.offscreen, taichi_sph.api as api; "
+            "import sys; sys.exit(taichi_sph.render is not api.render)")
+    assert subprocess.run([sys.executable, "-c", code], timeout=120).returncode == 0
+    import ast
+
+    for path in (REPO / "taichi_sph" / "rendering").glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                module = "." * node.level + (node.module or "")
+                assert module.lstrip(".").split(".")[0] not in ("api", "cli", "gui", "runner", "batch"), (
+                    path.name, module)

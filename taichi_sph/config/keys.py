@@ -85,6 +85,8 @@ def format_value(value, prose: bool = False) -> str:
         return "[" + ", ".join(format_value(v, prose) for v in value) + "]"
     if isinstance(value, dict):
         return "a table"
+    if isinstance(value, int) and value.bit_length() > 128:  # no key holds one; repr may even refuse
+        return f"an integer of {int(value.bit_length() * 0.30103) + 1} digits"
     return repr(value)
 
 
@@ -241,7 +243,7 @@ PARAMS: list[Param] = [
     P("emitter.stop", "float", DERIVED, "when it stops; derived: simulation.duration", "s", lo=0.0),
     P("emitter.capacity", "int", DERIVED,
       "most particles it adds (slots reserved when the scene is built); derived: rate × (stop − start)",
-      lo=0),
+      lo=1),
     P("emitter.enabled", "bool", True, "emits from the start (a window can switch it)"),
     # --- render -----------------------------------------------------------------------------
     P("render.width", "int", 1280, "frame width", "px", lo=16, hi=8192),

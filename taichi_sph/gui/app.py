@@ -6,6 +6,7 @@ ring; record the frame if asked; show it. The Simulation is the one `run` builds
 config, so the window shows the same physics as headless runs, whatever the solver.
 """
 import contextlib
+import glob
 import os
 import sys
 import time
@@ -13,12 +14,13 @@ from pathlib import Path
 
 import taichi as ti
 
-from .. import config, runtime
+from .. import config, display, runtime
 from ..errors import Interrupted, UserError
 from ..io import files
+from ..io import outdir
 from ..io.outdir import OutputDir
 from ..paths import REPO_ROOT
-from ..render.ggui import ParticleView, ensure_runtime_dir
+from ..rendering.ggui import ParticleView, ensure_runtime_dir
 from ..simulation import Simulation
 from .camera import OrbitCamera
 from .controls import PLACE, Panel, Requests, handle_keys, live_keys, next_color
@@ -37,43 +39,93 @@ class WindowUnavailable(UserError):
 
 
 def has_display() -> bool:
-    if sys.platform in ("darwin", "win32"):
-        return True
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    return display.problem() is None
+
+
+MAX_SCENES = 64  # buttons in the panel's scene list
+MAX_SCENE_LABEL = 60  # characters of a scene's name shown on its button
 
 
 def scene_files(current: str) -> list[tuple[str, str]]:
-    """(path, name) of the scenes the panel offers: the repository's configs/ and the current folder."""
+    """(path, name) of the scenes the panel offers: the repository's configs/ and the current folder.
+    Whatever a folder holds (names in no encoding, control characters, ImGui's `##`, thousands of
+    files, entries that cannot be read), each name is a label ImGui shows as it is."""
     folders = [REPO_ROOT / "configs"]
     if os.path.isfile(current):
         folders.append(Path(current).resolve().parent)
     found = {}
     for folder in folders:
-        for path in sorted(folder.glob("*.toml")) if folder.is_dir() else ():
-            found.setdefault(path.stem, str(path))
-    return [(path, name) for name, path in sorted(found.items())]
+        try:
+            paths = sorted(folder.glob("*.toml"))
+        except OSError:  # a folder this user may not list
+            continue
+        for path in paths:
+            if _is_file(path):
+                found.setdefault(_label(path.stem), str(path))
+    return [(path, name) for name, path in sorted(found.items())[:MAX_SCENES]]
+
+
+def _is_file(path: Path) -> bool:
+    try:
+        return path.is_file()
+    except OSError:
+        return False
+
+
+def _label(stem: str) -> str:
+    # Undecodable bytes (kept by Python as surrogates, which no UTF-8 string for ImGui may hold) show
+    # as U+FFFD; "##" would make ImGui hide the rest of the label and share its id.
+    text = stem.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
+    text = "".join(ch if ch.isprintable() else "?" for ch in text).replace("##", "#_")
+    if len(text) > MAX_SCENE_LABEL:
+        text = text[:MAX_SCENE_LABEL - 3] + "..."
+    return text if text.strip() else "?"
 
 
 def view(cfg, arch: str, max_frames: int | None = None, save_state: str | None = None,
-         record: str | None = None, record_input: str | None = None, substeps: int | None = None) -> int:
+         record: str | None = None, record_input: str | None = None, substeps: int | None = None,
+         overwrite: bool = False) -> int:
     for path, flag in ((save_state, "--save-state"), (record, "--record"), (record_input, "--record-input")):
         folder = os.path.dirname(os.path.abspath(path)) if path else None
         if folder and not (os.path.isdir(folder) and os.access(folder, os.W_OK)):
             raise UserError(f"cannot write {path}: expected an existing, writable folder", source=flag)
-    # The recording's folder is owned as a run's is (outdir.py): locked, no links, nothing clobbered;
-    # a folder refused is bad input, found before the window is tried.
-    owned = (OutputDir(os.path.dirname(record) or ".", (os.path.basename(record),), flag="--record",
-                       clear=False) if record else contextlib.nullcontext())
-    with owned:
-        if not has_display():
-            raise WindowUnavailable("no display (neither DISPLAY nor WAYLAND_DISPLAY is set): expected a "
-                                    "desktop session; `taichi-sph run CONFIG` works without one",
-                                    source="view")
+    # The folders of the files it writes are owned as a run's is (outdir.py): locked, no links,
+    # nothing of the user's overwritten; a folder refused is bad input, found before the window is tried.
+    owned = _output_folders(((save_state, "--save-state"), (record, "--record"),
+                             (record_input, "--record-input")), overwrite)
+    for folder in owned:
+        folder.check()  # creates nothing: a refused window leaves nothing in the folder
+    # Asked before Taichi: GLFW ends the process itself when DISPLAY names no server (display.py).
+    problem = display.problem()
+    if problem is not None:
+        raise WindowUnavailable(f"{problem}: expected a desktop session; `taichi-sph run CONFIG` works "
+                                f"without one", source="view")
+    with contextlib.ExitStack() as stack:
+        for folder in owned:
+            stack.enter_context(folder)
+        for path in (save_state, record, record_input):  # listed now: the input log is written by a
+            if path is not None:                         # plain open()
+                outdir.claim(path)
         runtime.init(arch)
         ensure_runtime_dir()
         app = App(cfg, max_frames=max_frames, save_state=save_state, record=record,
                   record_input=record_input, substeps=substeps)
         return app.run()
+
+
+def _output_folders(outputs, overwrite: bool) -> list[OutputDir]:
+    """An OutputDir per folder that the given (path, flag) outputs write into, claiming their names."""
+    folders: dict[str, list] = {}
+    for path, flag in outputs:
+        if path is None:
+            continue
+        folder, name = os.path.split(os.path.abspath(path))
+        if any(name == other for other, _ in folders.get(folder, [])):
+            raise UserError(f"{path} is named by two flags: expected a file of its own for each", source=flag)
+        folders.setdefault(folder, []).append((name, flag))
+    # Claims are glob patterns: a name of the user's such as "take[1].mp4" is escaped to be itself.
+    return [OutputDir(folder, [glob.escape(name) for name, _ in names], flag=" and ".join(f for _, f in names),
+                      clear=False, overwrite=overwrite) for folder, names in folders.items()]
 
 
 class App:
