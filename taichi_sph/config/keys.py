@@ -255,8 +255,9 @@ PARAMS: list[Param] = [
       "`ggui` (Vulkan), `software` (Taichi kernels, no Vulkan needed), or `auto`: the faster of the "
       "two, timed on the first frames, where Vulkan works, else software", choices=RENDERERS),
     P("render.style", "choice", "particles",
-      "`particles` (spheres, discs), or in 3D `surface`: the water's surface, smoothed from the "
-      "particles, with reflection, absorption and foam (software renderer; `auto` uses it then)",
+      "`particles` (spheres, discs), or `surface`: the water's surface, smoothed from the particles "
+      "(2D: a lit body of water with spray and foam; 3D: with reflection, absorption and foam); "
+      "drawn by the software renderer, which `auto` uses then",
       choices=STYLES),
     P("render.particle_size", "float", 0.7,
       "drawn particle radius, in units of fluid.spacing (over ½, neighbours overlap: the fluid reads "

@@ -186,7 +186,7 @@ class App:
             self._frame_scene()
         if req.next_color:
             self.color_by = next_color(self.color_by)  # each field keeps its own colour range
-        if req.style and self.sim.dim == 3:
+        if req.style:
             self.view.style = "surface" if self.view.style == "particles" else "particles"
         if req.pause:
             self.paused = not self.paused

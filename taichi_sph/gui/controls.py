@@ -25,7 +25,7 @@ HELP = (
     "Space: pause    Right: one step",
     "R: reset   C: colour   V: record video",
     "E: emitters on/off (scenes with [[emitter]])",
-    "W: 3D: particles / water surface",
+    "W: particles / water surface",
     "H: hide this panel    Esc: quit",
 )
 HELP_3D = ("Middle or Shift+left drag: orbit", "Shift+right drag: zoom")
@@ -42,7 +42,7 @@ class Requests:
     record: bool = False  # toggle
     panel: bool = False  # toggle
     emitters: bool = False  # toggle every [[emitter]]
-    style: bool = False  # 3D: particles ↔ the water's surface
+    style: bool = False  # particles ↔ the water's surface
     quit: bool = False
     scene: str | None = None
     set: dict = field(default_factory=dict)  # live parameter changes, by config key

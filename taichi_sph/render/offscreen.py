@@ -62,7 +62,7 @@ def make_renderer(sim, render: dict, source: str = "<config>"):
 
     args = (sim, render["width"], render["height"], render["color_by"])
     choice = render["renderer"]
-    if render["style"] == "surface" and sim.dim == 3:  # a style only the software renderer draws
+    if render["style"] == "surface":  # a style only the software renderer draws
         if choice == "ggui":
             raise UserError('render.style = "surface" is drawn by the software renderer only: expected '
                             '"auto" or "software"', source=source, key="render.renderer")

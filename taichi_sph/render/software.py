@@ -74,6 +74,7 @@ class SoftwareRenderer:
             self.solid_owner = ti.field(ti.i32, (height, width))
         self.display = None  # the frame as GGUI's canvas takes it (to_display), made when first asked for
         self.surface = None  # 3D, render.style = "surface": its buffers, made when first drawn
+        self.water = None  # 2D, render.style = "surface": water.Water2D, made when first drawn
 
     def close(self):
         """Nothing to release (the fields live as long as Taichi does)."""
@@ -88,9 +89,12 @@ class SoftwareRenderer:
         """Draw the current state into `rgb`, on the device (coloured by `color_by`, else the view's)."""
         self.view.update(color_by)
         if self.dim == 2:
-            self._project_2d(self.view.radius * self.height)
-            self._tiles(0.0)
-            self._lines_2d()
+            if self.view.style == "surface":
+                self.water_2d().draw()
+            else:
+                self._project_2d(self.view.radius * self.height)
+                self._tiles(0.0)
+                self._lines_2d()
             if self.triangles:
                 self._solids_2d()
         else:
@@ -105,6 +109,14 @@ class SoftwareRenderer:
                 self._solid_owner_pass(mvp, far)
                 self._solid_compose(ti.Vector(eye))
             self._lines_3d(mvp, far)
+
+    def water_2d(self):
+        """The 2D surface style's drawing (water.Water2D), made when first asked for."""
+        if self.water is None:
+            from .water import Water2D
+
+            self.water = Water2D(self)
+        return self.water
 
     def to_display(self) -> np.ndarray:
         """The frame drawn last as GGUI's canvas takes it: (width, height) RGBA8 pixels packed in u32,

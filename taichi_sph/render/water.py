@@ -1,0 +1,255 @@
+"""2D water with a surface (`render.style = "surface"` in 2D), drawn by the software renderer.
+
+The particles are splatted (quadratic B-spline weights, as a FLIP grid transfers mass) onto a coarse
+grid in world space, one cell per particle spacing, together with their colour (render.color_by) and
+a foam weight; the grid is smoothed by a binomial filter. Per pixel, the coverage (1 in the bulk, 0
+in air) is interpolated and thresholded with a smooth edge, which is the free surface; its gradient,
+taken as a height field's, is the normal that lights the surface (a diffuse term and a highlight from
+the upper left, and a bright rim where the water meets the air). Particles the body does not cover
+(spray) are drawn as small droplets; foam is white mixed into the water where the particles are fast
+(the flow breaking), never where it is slow, so a resting tank shows none.
+
+Every pass is a Taichi kernel over the particles, the grid's nodes or the frame's pixels, the same
+on a CPU and a GPU (atomic adds into the grid); a frame of 10k particles at 1280×720 costs a few ms
+on two CPU cores (benchmarks/frames.py).
+"""
+import math
+
+import numpy as np
+import taichi as ti
+
+from ..config.scales import reference_speed
+from .ggui import BACKGROUND, BOX_COLOR
+from .software import BACKGROUND_PACKED
+
+CELL = 1.0  # the grid's cell, in particle spacings: at rest each node then holds about one particle
+MARGIN = 4  # nodes beyond the container on each side (the splat's and the filter's reach)
+EDGE = (0.30, 0.50)  # coverage where the water's edge begins, and where it is opaque
+SPRAY = 0.40  # a particle where the body's coverage is below this is drawn as a droplet
+DROPLET = 0.8  # a droplet's radius, in drawn particle radii
+RELIEF = 2.5  # how steeply the coverage's gradient tilts the normal (a height field's slope)
+FOAM_SPEED = (0.55, 0.95)  # foam begins, and is full, at these multiples of v_ref = √(2 g H)
+FOAM = (0.90, 0.95, 0.98)
+FOAM_MAX = 0.75  # the most of the water's colour foam replaces
+RIM = 0.22  # the brightening of the surface line where the water meets the air
+
+
+def _unit(v):
+    n = math.sqrt(sum(a * a for a in v))
+    return tuple(a / n for a in v)
+
+
+LIGHT = _unit((-0.45, 0.65, 0.62))  # towards the light: from the upper left, in front
+HALFWAY = _unit((LIGHT[0], LIGHT[1], LIGHT[2] + 1.0))  # Blinn's half vector, the viewer along +z
+
+
+@ti.data_oriented
+class Water2D:
+    """The surface style of a 2D SoftwareRenderer: `draw()` writes its frame into the renderer's `rgb`
+    (box lines included; obstacles are drawn on top by the renderer)."""
+
+    def __init__(self, renderer):
+        self.renderer = renderer
+        view = self.view = renderer.view
+        self.particles = view.particles
+        cfg = view.sim.config
+        spacing = float(cfg["fluid"]["spacing"])
+        self.cell = CELL * spacing
+        self.norm = (spacing / self.cell) ** 2  # coverage per unit of splatted weight
+        self.origin = [lo - MARGIN * self.cell for lo in view.lower]
+        self.nodes = tuple(int(math.ceil((hi - lo) / self.cell)) + 2 * MARGIN + 1
+                           for lo, hi in zip(view.lower, view.upper))
+        self.v_ref = reference_speed(cfg)
+        self.foam = FOAM_MAX  # the most of the water's colour foam replaces (0: no foam drawn)
+        # Splatted: weight (B-spline), colour (3), foam, count (nearest node); smoothed via `smooth`.
+        self.acc = ti.Vector.field(6, ti.f32, self.nodes)
+        self.smooth = ti.Vector.field(6, ti.f32, self.nodes)
+        self.coverage = ti.field(ti.f32, self.nodes)
+        # Per node: the coverage, and the lit water's colour there (times the coverage).
+        self.attr = ti.Vector.field(4, ti.f32, self.nodes)
+
+    def draw(self):
+        r, view = self.renderer, self.view
+        self._splat(self.v_ref)
+        self._filter(self.acc, self.smooth, 0)
+        self._filter(self.smooth, self.acc, 1)
+        self._nodes(self.foam)
+        # Pixel (col, row) → grid coordinates, an affine map (rows count down, y up).
+        a_x = 1.0 / (view.scale * self.cell)
+        b_x = ((0.5 - view.offset[0]) / view.scale + view.lower[0] - self.origin[0]) / self.cell
+        a_y = -1.0 / (view.scale * self.cell)
+        b_y = ((r.height - 0.5 - view.offset[1]) / view.scale + view.lower[1] - self.origin[1]) / self.cell
+        to_grid = ti.Vector([a_x, b_x, a_y, b_y])
+        self._compose(to_grid)
+        self._lines(to_grid)
+        self._droplets(view.scale, view.offset[0], view.offset[1], view.radius * r.height)
+
+    # --- the grid ------------------------------------------------------------------------------
+    @ti.func
+    def _foam(self, i):
+        """Fast water, where the flow breaks: 0 below FOAM_SPEED[0] × v_ref (a resting tank, a
+        settling one), rising smoothly to 1."""
+        s = (self.particles.v[i].norm() / self.v_ref - FOAM_SPEED[0]) / (FOAM_SPEED[1] - FOAM_SPEED[0])
+        s = ti.min(ti.max(s, 0.0), 1.0)
+        return s * s * (3.0 - 2.0 * s)
+
+    @ti.kernel
+    def _splat(self, v_ref: ti.f32):
+        for I in ti.grouped(self.acc):
+            self.acc[I] = ti.Vector.zero(ti.f32, 6)
+        origin, lim = ti.Vector(self.origin), ti.Vector(self.nodes) - 3
+        for i in range(self.particles.n[None]):
+            g = (self.particles.x[i] - origin) / self.cell
+            base = ti.cast(ti.floor(g - 0.5), ti.i32)
+            if base[0] >= 0 and base[1] >= 0 and base[0] <= lim[0] and base[1] <= lim[1]:  # NaN: not
+                f = g - base
+                w = [0.5 * (1.5 - f) ** 2, 0.75 - (f - 1.0) ** 2, 0.5 * (f - 0.5) ** 2]
+                for a, b in ti.static(ti.ndrange(3, 3)):
+                    ti.atomic_add(self.acc[base + ti.Vector([a, b])][0], w[a][0] * w[b][1])
+                # Colour and foam go to the nearest node only (the filter spreads them): the splat's
+                # atomic adds, 45 a particle for all five on 3 × 3 nodes, are its cost on a CPU.
+                c, near = self.view.color[i], base + 1
+                ti.atomic_add(self.acc[near][1], c[0])
+                ti.atomic_add(self.acc[near][2], c[1])
+                ti.atomic_add(self.acc[near][3], c[2])
+                ti.atomic_add(self.acc[near][4], self._foam(i))
+                ti.atomic_add(self.acc[near][5], 1.0)  # what the colour and foam are averages over
+
+    @ti.kernel
+    def _filter(self, src: ti.template(), dst: ti.template(), axis: ti.template()):
+        """The binomial filter (1 4 6 4 1)/16 along one axis."""
+        for i, j in src:
+            total = ti.Vector.zero(ti.f32, 6)
+            for k, w in ti.static(zip(range(-2, 3), (1.0, 4.0, 6.0, 4.0, 1.0))):
+                a, b = i + (k if axis == 0 else 0), j + (k if axis == 1 else 0)
+                if 0 <= a < src.shape[0] and 0 <= b < src.shape[1]:
+                    total += w / 16.0 * src[a, b]
+            dst[i, j] = total
+
+    @ti.kernel
+    def _nodes(self, foam_max: ti.f32):
+        """Each node's coverage, and the colour of the water there, lit: the lighting is computed on
+        the grid and interpolated over each cell's pixels (a cell is a few pixels across), which
+        costs a few times less than lighting every pixel."""
+        for i, j in self.acc:
+            self.coverage[i, j] = self.acc[i, j][0] * self.norm
+        light, half = ti.Vector(LIGHT), ti.Vector(HALFWAY)
+        for i, j in self.acc:
+            s = self.acc[i, j]
+            cov = self.coverage[i, j]
+            if cov < 0.05 * EDGE[0]:  # air: no pixel near it is drawn as water
+                self.attr[i, j] = ti.Vector([cov, 0.0, 0.0, 0.0])
+                continue
+            i0, i1 = ti.max(i - 1, 0), ti.min(i + 1, self.nodes[0] - 1)
+            j0, j1 = ti.max(j - 1, 0), ti.min(j + 1, self.nodes[1] - 1)
+            gx = (self.coverage[i1, j] - self.coverage[i0, j]) / (i1 - i0)
+            gy = (self.coverage[i, j1] - self.coverage[i, j0]) / (j1 - j0)
+            inv = 1.0 / ti.max(s[5], 1e-6)
+            tint = ti.Vector([s[1], s[2], s[3]]) * inv
+            # The coverage as a height field: its gradient tilts the normal. Less so inside the body,
+            # where it only shows the particles' uneven packing.
+            relief = RELIEF * ti.min(ti.max((1.05 - cov) / 0.45, 0.2), 1.0)
+            n = ti.Vector([-relief * gx, -relief * gy, 1.0]).normalized()
+            diffuse = n.dot(light)
+            h2 = ti.max(n.dot(half), 0.0) ** 2
+            h8 = (h2 * h2) ** 2
+            highlight = h8 * h8 * h8  # ^24, multiplied out
+            water = tint * (0.55 + 0.45 * diffuse) + 0.55 * highlight
+            # Foam on fast water where it is thin or near its surface, breaking up: not in the body's
+            # middle, however fast.
+            thin = ti.min(ti.max((1.1 - cov) / 0.5, 0.0), 1.0)
+            foam = foam_max * s[4] * inv * thin
+            water = water * (1.0 - foam) + ti.Vector(FOAM) * (foam * (0.8 + 0.2 * diffuse))
+            # Premultiplied by the coverage: a pixel near the edge takes the colour of the water, not a
+            # blend with the air's.
+            self.attr[i, j] = ti.Vector([cov, water[0] * cov, water[1] * cov, water[2] * cov])
+
+    @ti.func
+    def _coverage_at(self, gx, gy):
+        """The coverage at grid coordinates (gx, gy), bilinear; 0 off the grid."""
+        c = 0.0
+        i, j = ti.cast(ti.floor(gx), ti.i32), ti.cast(ti.floor(gy), ti.i32)
+        if 0 <= i < self.nodes[0] - 1 and 0 <= j < self.nodes[1] - 1:
+            fx, fy = gx - i, gy - j
+            c = (self.coverage[i, j] * (1 - fx) + self.coverage[i + 1, j] * fx) * (1 - fy) + \
+                (self.coverage[i, j + 1] * (1 - fx) + self.coverage[i + 1, j + 1] * fx) * fy
+        return c
+
+    # --- the frame -----------------------------------------------------------------------------
+    @ti.kernel
+    def _compose(self, to_grid: ti.types.vector(4, ti.f32)):
+        """The background everywhere, then the water cell by cell: a cell with no water at its corners
+        (most of a frame) is left as it is, and in the others each pixel interpolates the four
+        corners' values, read once. Each pixel belongs to the one cell that floor(grid coordinates)
+        names, so no two threads write one pixel."""
+        r = self.renderer
+        for row, col in r.rgb:
+            r.rgb[row, col] = BACKGROUND_PACKED
+        background = ti.Vector(BACKGROUND)
+        for i, j in ti.ndrange(self.nodes[0] - 1, self.nodes[1] - 1):
+            a00, a10, a01, a11 = self.attr[i, j], self.attr[i + 1, j], self.attr[i, j + 1], self.attr[i + 1, j + 1]
+            if ti.max(ti.max(a00[0], a10[0]), ti.max(a01[0], a11[0])) > EDGE[0]:
+                # The pixels whose grid coordinates may fall in this cell, a pixel of slack each side.
+                x0, x1 = (i - to_grid[1]) / to_grid[0], (i + 1 - to_grid[1]) / to_grid[0]
+                y0, y1 = (j - to_grid[3]) / to_grid[2], (j + 1 - to_grid[3]) / to_grid[2]
+                c_lo = ti.max(ti.cast(ti.floor(ti.min(x0, x1)), ti.i32) - 1, 0)
+                c_hi = ti.min(ti.cast(ti.ceil(ti.max(x0, x1)), ti.i32) + 1, r.width - 1)
+                r_lo = ti.max(ti.cast(ti.floor(ti.min(y0, y1)), ti.i32) - 1, 0)
+                r_hi = ti.min(ti.cast(ti.ceil(ti.max(y0, y1)), ti.i32) + 1, r.height - 1)
+                for row in range(r_lo, r_hi + 1):
+                    gy = row * to_grid[2] + to_grid[3]
+                    if ti.cast(ti.floor(gy), ti.i32) == j:
+                        fy = gy - j
+                        left, right = a00 * (1 - fy) + a01 * fy, a10 * (1 - fy) + a11 * fy
+                        for col in range(c_lo, c_hi + 1):
+                            gx = col * to_grid[0] + to_grid[1]
+                            if ti.cast(ti.floor(gx), ti.i32) == i:
+                                fx = gx - i
+                                a = left * (1 - fx) + right * fx
+                                t = ti.min(ti.max((a[0] - EDGE[0]) / (EDGE[1] - EDGE[0]), 0.0), 1.0)
+                                alpha = t * t * (3.0 - 2.0 * t)
+                                if alpha > 0:
+                                    # The surface line: a thin bright band just inside the edge.
+                                    inside = ti.min(ti.max((a[0] - EDGE[1]) / 0.35, 0.0), 1.0)
+                                    water = ti.Vector([a[1], a[2], a[3]]) / a[0] + RIM * alpha * (1.0 - inside)
+                                    r._put(row, col, ti.min(background * (1.0 - alpha) + water * alpha, 1.0))
+
+    @ti.kernel
+    def _lines(self, to_grid: ti.types.vector(4, ti.f32)):
+        """The container's edges, behind the water (drawn where it covers less than half a pixel)."""
+        r = self.renderer
+        for e in range(4):
+            a = self.view.box_px[2 * e] * ti.Vector([r.width, r.height])
+            b = self.view.box_px[2 * e + 1] * ti.Vector([r.width, r.height])
+            steps = ti.cast(ti.ceil((b - a).norm()), ti.i32) + 1
+            for s in range(steps + 1):
+                p = a + (b - a) * (s / steps)
+                col, row = ti.cast(ti.floor(p[0]), ti.i32), ti.cast(ti.floor(r.height - p[1]), ti.i32)
+                col, row = ti.min(ti.max(col, 0), r.width - 1), ti.min(ti.max(row, 0), r.height - 1)
+                if self._coverage_at(col * to_grid[0] + to_grid[1], row * to_grid[2] + to_grid[3]) < \
+                        0.5 * (EDGE[0] + EDGE[1]):
+                    r._put(row, col, ti.Vector(BOX_COLOR))
+
+    @ti.kernel
+    def _droplets(self, scale: ti.f32, off_x: ti.f32, off_y: ti.f32, radius_px: ti.f32):
+        """Spray: each particle outside the body's surface as a small disc, lighter than the water.
+        Overlapping droplets keep the largest packed colour (atomic_max), whatever the order."""
+        r = self.renderer
+        origin, lower = ti.Vector(self.origin), ti.Vector(self.view.lower)
+        rad = ti.max(DROPLET * radius_px, 0.75)
+        for i in range(self.particles.n[None]):
+            x = self.particles.x[i]
+            g = (x - origin) / self.cell
+            if self._coverage_at(g[0], g[1]) < SPRAY:
+                p = (x - lower) * scale
+                cx, cy = p[0] + off_x, r.height - (p[1] + off_y)
+                c = self.view.color[i] * 0.6 + ti.Vector(FOAM) * 0.4
+                b = ti.cast(ti.min(ti.max(c, 0.0) * 255.0 + 0.5, 255.0), ti.u32)
+                packed = b[0] | (b[1] << 8) | (b[2] << 16)
+                reach = ti.cast(ti.ceil(rad), ti.i32)
+                c0, r0 = ti.cast(ti.floor(cx), ti.i32), ti.cast(ti.floor(cy), ti.i32)
+                for dr, dc in ti.ndrange((-reach, reach + 1), (-reach, reach + 1)):
+                    row, col = r0 + dr, c0 + dc
+                    ox, oy = col + 0.5 - cx, row + 0.5 - cy
+                    if 0 <= row < r.height and 0 <= col < r.width and ox * ox + oy * oy <= rad * rad:
+                        ti.atomic_max(r.rgb[row, col], packed)
