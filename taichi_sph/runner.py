@@ -68,8 +68,14 @@ class Outputs:
 
             self.vtk = VtkSeries(os.path.join(out, "vtk"))
         self.stats = files.StatsWriter(os.path.join(out, "stats.csv"), STATS_COLUMNS + sim.stats_columns)
-        self.images = None  # encodes and writes the frames while the simulation goes on
-        if self.renderer is not None:
+        self.images = None  # encodes and writes the frames (and meshes) while the simulation goes on
+        self.meshes = None
+        if output["mesh"]:
+            from .io.mesh import MeshWriter
+
+            os.makedirs(os.path.join(out, "meshes"), exist_ok=True)
+            self.meshes = MeshWriter(os.path.join(out, "meshes"), cfg)
+        if self.renderer is not None or self.meshes is not None:
             from .io.frame_pipeline import FrameWriter
 
             if output["video"]:
@@ -77,7 +83,8 @@ class Outputs:
 
                 self.video = VideoWriter(os.path.join(out, "video.mp4"), render["width"], render["height"],
                                          render["fps"])
-            self.images = FrameWriter(self.video, os.path.join(out, "frames") if output["frames"] else None)
+            self.images = FrameWriter(self.video, os.path.join(out, "frames") if output["frames"] else None,
+                                      meshes=self.meshes)
         self.frames = 0
         self.frame_seconds = 0.0  # what drawing frames cost the simulation's thread
 
@@ -89,6 +96,8 @@ class Outputs:
             started = time.perf_counter()
             self.images.write(index, self.renderer.render())
             self.frame_seconds += time.perf_counter() - started
+        if self.meshes is not None:
+            self.images.write_mesh(index, sim.particles.x.to_numpy()[:sim.n])
         if output["states"] or output["vtk"] or output["ply"]:
             state = sim.state()
             if output["states"]:
@@ -166,7 +175,7 @@ def inject_fault(sim, fault: str):
 # What a run writes into its folder (outdir.py refuses any of these that no run of ours wrote).
 RUN_FILES = ("config.toml", "summary.json", "stats.csv", "video.mp4", "final_state.npz",
              "frames/frame_*.png", "states/frame_*.npz", "vtk/frame_*.vtp", "vtk/frames.pvd",
-             "ply/frame_*.ply")
+             "ply/frame_*.ply", "meshes/frame_*.ply")
 
 
 def run(cfg, out: str, arch: str, quiet: bool = False, source=None, default_root: str | None = None
@@ -341,6 +350,10 @@ def summary_of(sim, cfg, arch, outputs, wall, status, message, stats) -> dict:
         "config": cfg.source,
         "final": {k: v for k, v in stats.items() if k != "problem"},
     }
+    if outputs.meshes is not None:  # what the surface meshes cost the output worker
+        m = outputs.meshes
+        summary["meshes"] = {"written": m.written, "failed": outputs.images.mesh_failures,
+                             "seconds": m.seconds, "seconds_per_mesh": m.seconds / m.written if m.written else None}
     if message:
         summary["message"] = message
     return summary

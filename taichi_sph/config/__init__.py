@@ -281,6 +281,9 @@ def _check_scene(values: dict, source: str) -> None:
 
 def _check_render(values: dict, source: str) -> None:
     render = values["render"]
+    if values["output"]["mesh"] and values["simulation"]["dim"] != 3:
+        raise UserError("a surface mesh is made of a 3D scene only: expected false with simulation.dim = 2",
+                        source=source, key="output.mesh")
     if values["output"]["video"]:
         for name in ("width", "height"):
             if render[name] % 2:

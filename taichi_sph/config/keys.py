@@ -274,6 +274,21 @@ PARAMS: list[Param] = [
     P("output.states", "bool", False, "write states/frame_NNNNN.npz"),
     P("output.vtk", "bool", False, "write vtk/frame_NNNNN.vtp (VTK XML point clouds, for ParaView)"),
     P("output.ply", "bool", False, "write ply/frame_NNNNN.ply (binary PLY point clouds, for Blender)"),
+    P("output.mesh", "bool", False,
+      "3D: write meshes/frame_NNNNN.ply, the fluid's surface as a triangle mesh in metres (splashsurf's "
+      "reconstruction, for Blender and ParaView), in the output worker while the steps go on"),
+    P("output.mesh_iso_level", "float", 0.6,
+      "the surface mesh's iso-level of the particles' normalised SPH colour field (splashsurf's "
+      "`--surface-threshold`; at rest 1 inside, 0 outside)", lo=0.0, hi=1.0, lo_open=True, hi_open=True),
+    P("output.mesh_smoothing_length", "float", 2.0,
+      "the surface mesh's SPH smoothing length, in particle radii r = (3/4π)^⅓ fluid.spacing (the "
+      "sphere of the particle's volume; the kernel reaches 2 of these)", lo=0.5, hi=10.0),
+    P("output.mesh_cube_size", "float", 0.75,
+      "the surface mesh's marching-cubes cell, in particle radii (smaller: finer and slower)",
+      lo=0.1, hi=4.0),
+    P("output.mesh_smoothing_iterations", "int", 0,
+      "passes of splashsurf's weighted Laplacian smoothing of the mesh (0: none; each shrinks the "
+      "enclosed volume a little)", lo=0, hi=1000),
     # --- interaction (the mouse in the window; recorded with each input, so replays match) -------
     P("interaction.radius", "float", DERIVED,
       "reach of the mouse force; derived: 0.08 × the container's diagonal", "m", lo=0.0,

@@ -1,5 +1,5 @@
-"""`run`'s frames finished off the simulation's thread: H.264 encoding and PNG writing overlap the
-next steps.
+"""`run`'s frames finished off the simulation's thread: H.264 encoding, PNG writing and surface
+meshes (output.mesh) overlap the next steps.
 
 Drawing and reading the frame back stay on the caller's thread (Taichi kernels are launched from one
 thread only, and the next steps would overwrite the state being drawn); what is left is handed to one
@@ -10,6 +10,7 @@ Ctrl-C) still leaves every frame it drew, playable.
 """
 import os
 import queue
+import sys
 import threading
 
 QUEUE_FRAMES = 8  # frames drawn but not yet written: 8 × 2.8 MB at 1280×720
@@ -17,10 +18,14 @@ QUEUE_FRAMES = 8  # frames drawn but not yet written: 8 × 2.8 MB at 1280×720
 
 class FrameWriter:
     """Writes images to a video (an object with `write(image)` and `close()`, or None) and, given a
-    folder, as `frame_NNNNN.png` files there, in a worker thread, in the order `write` got them."""
+    folder, as `frame_NNNNN.png` files there, and surface meshes through `meshes` (io/mesh.py's
+    MeshWriter, or None), in a worker thread, in the order `write` and `write_mesh` got them. A mesh
+    that fails is one `warning:` line on stderr, and the run goes on."""
 
-    def __init__(self, video=None, png_folder: str | None = None, queue_frames: int = QUEUE_FRAMES):
-        self.video, self.png_folder = video, png_folder
+    def __init__(self, video=None, png_folder: str | None = None, queue_frames: int = QUEUE_FRAMES,
+                 meshes=None):
+        self.video, self.png_folder, self.meshes = video, png_folder, meshes
+        self.mesh_failures = 0
         self.written = 0  # frames the worker has finished (video and PNG)
         self._queue = queue.Queue(maxsize=queue_frames)
         self._error = None
@@ -32,7 +37,13 @@ class FrameWriter:
         """Queue frame `index` (an (h, w, 3) uint8 array this writer now owns); raises what the worker
         raised on an earlier frame."""
         self._raise_error()
-        self._queue.put((index, image))
+        self._queue.put((self._finish, index, image))
+
+    def write_mesh(self, index: int, positions):
+        """Queue the surface mesh of frame `index` from particle positions (an (N, 3) array this
+        writer now owns)."""
+        self._raise_error()
+        self._queue.put((self._mesh, index, positions))
 
     def close(self):
         """Wait for every queued frame, then close the video. Raises what the worker raised."""
@@ -42,6 +53,8 @@ class FrameWriter:
             self._thread.join()
             if self.video is not None:
                 self.video.close()
+            if self.meshes is not None:
+                self.meshes.close()
         self._raise_error()
 
     def _raise_error(self):
@@ -57,7 +70,8 @@ class FrameWriter:
             if self._error is not None:
                 continue  # keep taking frames so that the simulation never blocks on a dead writer
             try:
-                self._finish(*item)
+                work, index, payload = item
+                work(index, payload)
             except BaseException as e:  # handed to the simulation's thread by write() or close()
                 self._error = e
 
@@ -72,3 +86,12 @@ class FrameWriter:
             png = iio.imwrite("<bytes>", image, extension=".png")
             files.write_bytes(os.path.join(self.png_folder, f"frame_{index:05d}.png"), png)
         self.written += 1
+
+    def _mesh(self, index: int, positions):
+        from .mesh import MeshFailed
+
+        try:
+            self.meshes.write(index, positions)
+        except MeshFailed as e:  # one frame's surface lost, not the run (a failed write still stops it)
+            self.mesh_failures += 1
+            print(f"warning: the surface mesh of frame {index} failed ({e}); the run goes on", file=sys.stderr)
