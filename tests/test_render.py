@@ -173,3 +173,36 @@ def test_the_tiled_and_the_splatting_rasterizers_draw_the_same_frame(dim):
     a, b = tiled.render(), splatted.render()
     assert fluid_mask(a).mean() > 0.03
     assert np.array_equal(a, b)
+
+
+def test_the_3d_surface_has_no_foam_on_still_water_and_foam_where_it_breaks():
+    # A layer over the floor, its surface particles hopping about as a settling tank's do (issue 21:
+    # max |v| 0.11 m/s, here 0.1 v_ref at random): switching foam off changes no pixel. The control:
+    # the same state made fast changes many (the surface particles are under-dense, as spray is).
+    from taichi_sph.config.scales import reference_speed
+
+    lower, upper = [0.0] * 3, [1.0, 0.5, 0.6]
+    raw = {"simulation": {"dim": 3}, "fluid": {"spacing": 0.04}, "domain": {"lower": lower, "upper": upper},
+           "block": [{"lower": lower, "upper": [1.0, 0.12, 0.6]}],
+           "render": {"width": 200, "height": 100, "style": "surface", "color_max": 2.0}}  # colours fixed
+    sim = Simulation(resolve(raw, source="<test>"))
+    sim.advance(1)  # the densities of the lattice
+    v_ref = reference_speed(sim.config)
+    v = sim.particles.v.to_numpy()
+    hop = np.random.default_rng(1).normal(size=(sim.n, 3))
+    v[:sim.n] = 0.1 * v_ref * hop / np.linalg.norm(hop, axis=1, keepdims=True)
+    sim.particles.v.from_numpy(v)
+    renderer = SoftwareRenderer(sim, 200, 100, "speed")
+
+    def foam_pixels():
+        renderer.foam = 0.0
+        plain = renderer.render()
+        renderer.foam = 0.8
+        foamy = renderer.render()
+        assert fluid_mask(plain).mean() > 0.1
+        return (np.abs(foamy.astype(int) - plain).max(axis=-1) > 2).sum()
+
+    assert foam_pixels() == 0
+    v[:sim.n] = [1.2 * v_ref, 0.0, 0.0]
+    sim.particles.v.from_numpy(v)
+    assert foam_pixels() > 200

@@ -74,6 +74,7 @@ class SoftwareRenderer:
             self.solid_owner = ti.field(ti.i32, (height, width))
         self.display = None  # the frame as GGUI's canvas takes it (to_display), made when first asked for
         self.surface = None  # 3D, render.style = "surface": its buffers, made when first drawn
+        self.foam = FOAM_MAX  # 3D surface: the most of a pixel's colour foam replaces (0: no foam)
         self.water = None  # 2D, render.style = "surface": water.Water2D, made when first drawn
 
     def close(self):
@@ -418,8 +419,8 @@ class SoftwareRenderer:
     # into one surface without blurring across its silhouettes; normals come from the smoothed depth;
     # the thickness of water along each ray, splatted at quarter resolution, sets how much of the
     # background shows through (Beer-Lambert, red absorbed first). Shading: Fresnel reflection of a
-    # simple sky, the refracted colour, a specular highlight, and white foam on particles that are
-    # isolated (under-dense) or fast.
+    # simple sky, the refracted colour, a specular highlight, and small white flecks of foam on
+    # particles that are both fast and aerated (under-dense).
     def _draw_surface(self, far: float, focal: float):
         if self.surface is None:
             h, w = self.height, self.width
@@ -437,7 +438,7 @@ class SoftwareRenderer:
         self._bilateral(f["z"], f["z2"], 1, 0, reach)
         self._bilateral(f["z2"], f["z"], 0, 1, reach)
         v_ref = reference_speed(self.view.sim.config)
-        self._shade_surface(f["z"], f["thick"], focal, v_ref)
+        self._shade_surface(f["z"], f["thick"], focal, v_ref, self.foam)
 
     @ti.kernel
     def _linear_depth(self, z: ti.template(), far: ti.f32):
@@ -515,7 +516,8 @@ class SoftwareRenderer:
         return d
 
     @ti.kernel
-    def _shade_surface(self, z: ti.template(), thick: ti.template(), focal: ti.f32, v_ref: ti.f32):
+    def _shade_surface(self, z: ti.template(), thick: ti.template(), focal: ti.f32, v_ref: ti.f32,
+                       foam_max: ti.f32):
         light, half = ti.Vector(LIGHT), ti.Vector(HALFWAY)
         for row, col in z:
             if z[row, col] > 0:
@@ -539,11 +541,17 @@ class SoftwareRenderer:
                 water = tint * (1.0 - through) + ti.Vector(BACKGROUND) * through
                 c = water * (1.0 - fresnel) + sky * fresnel
                 c += SURFACE_SPECULAR * ti.max(n.dot(half), 0.0) ** 64 + 0.15 * ti.max(n.dot(light), 0.0) * tint
-                # Foam: spray (under-dense, alone) and fast water.
+                # Foam where the flow breaks: on particles both fast and aerated (under-dense), as a
+                # small fleck at the middle of the particle's disc, not the whole sphere. A still tank
+                # is slow everywhere, its surface particles included: no foam.
                 rho0 = self.view.rest_density
-                alone = ti.min(ti.max((0.6 * rho0 - self.particles.density[i]) / (0.3 * rho0), 0.0), 1.0)
-                fast = ti.min(ti.max((self.particles.v[i].norm() - v_ref) / v_ref, 0.0), 1.0)
-                foam = 0.7 * ti.max(alone, fast)
+                aerated = ti.min(ti.max((FOAM_DENSITY * rho0 - self.particles.density[i]) / (0.25 * rho0), 0.0), 1.0)
+                fast = ti.min(ti.max((self.particles.v[i].norm() / v_ref - FOAM_SPEED[0])
+                                     / (FOAM_SPEED[1] - FOAM_SPEED[0]), 0.0), 1.0)
+                s = self.screen[i]
+                u, v = (col + 0.5 - s[0]) / s[3], (row + 0.5 - s[1]) / s[3]
+                fleck = ti.min(ti.max(1.0 - (u * u + v * v) / FOAM_FLECK**2, 0.0), 1.0)
+                foam = foam_max * fast * aerated * fleck
                 c = c * (1.0 - foam) + foam * ti.Vector(FOAM)
                 self._put(row, col, ti.min(c, 1.0))
 
@@ -644,6 +652,10 @@ ABSORPTION = (6.0, 2.0, 0.9)  # per metre of water: red goes first
 WATER_DEEP = (0.08, 0.38, 0.62)  # the colour light scattered back by deep water takes
 HORIZON, ZENITH = (0.62, 0.70, 0.78), (0.20, 0.36, 0.62)
 FOAM = (0.92, 0.95, 0.97)
+FOAM_MAX = 0.8
+FOAM_SPEED = (0.5, 0.9)  # foam begins, and is full, at these multiples of v_ref = √(2 g H)
+FOAM_DENSITY = 0.85  # and below this share of ρ0 (spray, a breaking crest's aerated water)
+FOAM_FLECK = 0.45  # a foam fleck's radius, in particle radii
 CLEAR = 0.6
 SURFACE_SPECULAR = 0.9
 
