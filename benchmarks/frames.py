@@ -2,15 +2,23 @@
 
     .venv/bin/python benchmarks/frames.py [CONFIG ...] [--steps N] [--reps R] [--reference REV]
                                           [--set KEY=VALUE ...] [--arch cpu] [--no-ggui] [--json FILE]
+    .venv/bin/python benchmarks/frames.py --whole-run [CONFIG] [--set KEY=VALUE ...] [--rounds R]
+
+`--whole-run`: what frames cost a whole `run` (issue 22: a 3D dam break of 30k particles, muller03,
+0.5 s at 60 fps, 31 frames; the default): the run with video and without, alternated R times after
+one untimed run (the kernel cache warm), each time's wall seconds and its summary's frame_seconds;
+frames' share of the run is (with − without) / with, of the best of each.
 
 For each config: advance N steps (so the fluid has spread and splashed), then draw the same state
-with every renderer (in 3D also the software renderer's surface style), R rounds interleaved (each
+with every renderer (and the software renderer's surface style), R rounds interleaved (each
 round draws one frame with each renderer), and report the best and the median frame time. The
 reference is the software renderer as committed at REV (default `main`; or a file of another
 version), loaded into this same process: on a shared machine, only a comparison in one process,
 interleaved, sees the same load. The reference's frame is also compared pixel by pixel with the
 current one (max and mean absolute difference over the RGB channels, and the share of pixels that
-differ by more than 8 levels in any channel).
+differ by more than 8 levels in any channel). `CPU` is the median CPU time a frame took, all threads
+together: on a machine loaded by others, CPU / cores is nearer what a quiet machine's frame takes
+than the wall time.
 """
 import argparse
 import importlib.util
@@ -50,12 +58,14 @@ def reference_renderer(rev: str):
 
 
 def timed(renderer):
+    """Wall seconds of one frame, its image, and the CPU seconds the process spent on it (all threads:
+    on a loaded machine, CPU seconds / cores bounds what the frame would take on a quiet one)."""
     import taichi as ti
 
-    t = time.perf_counter()
+    c, t = time.process_time(), time.perf_counter()
     image = renderer.render()
     ti.sync()
-    return time.perf_counter() - t, image
+    return time.perf_counter() - t, image, time.process_time() - c
 
 
 def compare(a: np.ndarray, b: np.ndarray) -> dict:
@@ -63,9 +73,44 @@ def compare(a: np.ndarray, b: np.ndarray) -> dict:
     return {"max": int(d.max()), "mean": float(d.mean()), "over_8": float((d.max(axis=2) > 8).mean())}
 
 
+def whole_run(config: str, sets: list, rounds: int, json_path: str | None):
+    base = ["--set", "simulation.duration=0.5", "--set", "render.fps=60"] + [a for kv in sets for a in ("--set", kv)]
+    out = tempfile.mkdtemp()
+
+    def run(video: bool) -> dict:
+        folder = os.path.join(out, f"video-{video}")
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "taichi_sph", "run", config, "--out", folder, "--quiet",
+                        "--set", f"output.video={str(video).lower()}", *base], check=True, cwd=ROOT)
+        wall = time.perf_counter() - t
+        summary = json.loads(Path(folder, "summary.json").read_text())
+        return {"wall": wall, "run_wall": summary["wall_seconds"], "frames": summary["frames"],
+                "frame_seconds": summary["frame_seconds"], "frame_cost": summary.get("frame_cost"),
+                "renderer": summary["renderer"], "particles": summary["particles"]}
+
+    run(False)  # compiles (the kernel cache)
+    rows = {True: [], False: []}
+    for _ in range(rounds):
+        for video in (True, False):
+            rows[video].append(run(video))
+            r = rows[video][-1]
+            print(f"  video={video!s:5s} run {r['run_wall']:6.1f} s  frames {r['frames']}  frame_seconds "
+                  f"{r['frame_seconds']:.2f}  {r['frame_cost']}", flush=True)
+    with_video = min(rows[True], key=lambda r: r["run_wall"])
+    without = min(rows[False], key=lambda r: r["run_wall"])
+    share = (with_video["run_wall"] - without["run_wall"]) / with_video["run_wall"]
+    print(f"{config}: {with_video['particles']} particles, {with_video['frames']} frames "
+          f"({with_video['renderer']}): {with_video['run_wall']:.1f} s with video, {without['run_wall']:.1f} s "
+          f"without: frames {100 * share:.1f}% of the run; summary's frame_seconds "
+          f"{with_video['frame_seconds']:.2f} s ({100 * with_video['frame_seconds'] / with_video['run_wall']:.1f}%)")
+    if json_path:
+        Path(json_path).write_text(json.dumps({"with_video": rows[True], "without": rows[False],
+                                               "share": share}, indent=2) + "\n")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("configs", nargs="*", default=["configs/dam_break_3d.toml", "configs/dam_break_2d.toml"])
+    ap.add_argument("configs", nargs="*")
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--reps", type=int, default=7)
     ap.add_argument("--reference", default="main")
@@ -74,7 +119,12 @@ def main():
     ap.add_argument("--no-ggui", action="store_true", help="leave GGUI (Vulkan) out")
     ap.add_argument("--save", help="folder for each renderer's frame as PNG")
     ap.add_argument("--json", help="write the results to this file too")
+    ap.add_argument("--whole-run", action="store_true", help="what frames cost a whole run (see above)")
+    ap.add_argument("--rounds", type=int, default=2, help="--whole-run: runs with and without video")
     args = ap.parse_args()
+    if args.whole_run:
+        whole_run((args.configs or ["configs/dam_break_3d.toml"])[0], args.sets, args.rounds, args.json)
+        return
 
     from taichi_sph import runtime
     from taichi_sph.config import load
@@ -82,6 +132,7 @@ def main():
     from taichi_sph.simulation import Simulation
 
     runtime.init(args.arch)
+    args.configs = args.configs or ["configs/dam_break_3d.toml", "configs/dam_break_2d.toml"]
     Reference = reference_renderer(args.reference)
     results = []
     for path in args.configs:
@@ -91,9 +142,10 @@ def main():
         r = cfg["render"]
         size = (sim, r["width"], r["height"], r["color_by"])
         renderers = {"software": SoftwareRenderer(*size), f"software@{args.reference}": Reference(*size)}
-        if sim.dim == 3:
-            renderers["software surface"] = SoftwareRenderer(*size)
-            renderers["software surface"].view.style = "surface"
+        for rd in renderers.values():
+            rd.view.style = "particles"  # whatever the config's style: these rows are the particles'
+        renderers["software surface"] = SoftwareRenderer(*size)
+        renderers["software surface"].view.style = "surface"
         if not args.no_ggui:
             from taichi_sph.render.offscreen import OffscreenRenderer, VulkanUnavailable
 
@@ -102,22 +154,26 @@ def main():
             except VulkanUnavailable as e:
                 print(f"note: no GGUI here ({e})", file=sys.stderr)
         times = {name: [] for name in renderers}
+        cpu = {name: [] for name in renderers}
         images = {name: timed(rd)[1] for name, rd in renderers.items()}  # compiles, first frames
         for _ in range(args.reps):
             for name, rd in renderers.items():
-                times[name].append(timed(rd)[0])
+                wall, _, used = timed(rd)
+                times[name].append(wall)
+                cpu[name].append(used)
         ref = f"software@{args.reference}"
         case = {"config": path, "particles": sim.n, "dim": sim.dim, "size": [r["width"], r["height"]],
                 "renderers": {}}
         for name, ts in times.items():
             best, median = min(ts), statistics.median(ts)
             case["renderers"][name] = {"best_ms": 1e3 * best, "median_ms": 1e3 * median,
+                                       "cpu_ms": 1e3 * statistics.median(cpu[name]),
                                        "reference_over_this": min(times[ref]) / best}
         case["software_vs_reference"] = compare(images["software"], images[ref])
         results.append(case)
         print(f"{path}: {sim.n} particles, {sim.dim}D, {r['width']}x{r['height']}, best of {args.reps}")
         for name, c in case["renderers"].items():
-            print(f"  {name:24s} {c['best_ms']:8.1f} ms (median {c['median_ms']:.1f})  "
+            print(f"  {name:24s} {c['best_ms']:8.1f} ms (median {c['median_ms']:.1f}, CPU {c['cpu_ms']:.1f})  "
                   f"{c['reference_over_this']:6.2f}x the reference's speed")
         d = case["software_vs_reference"]
         print(f"  software vs reference: max |diff| {d['max']}, mean {d['mean']:.4f}, "

@@ -56,10 +56,12 @@ class Outputs:
         self.out, self.cfg, self.sim = out, cfg, sim
         output, render = cfg["output"], cfg["render"]
         self.renderer = self.video = self.vtk = None
+        self.choice_seconds = 0.0  # render.renderer = "auto": the frames drawn to choose one
         if output["video"] or output["frames"]:
             from .render.offscreen import make_renderer
 
             self.renderer = make_renderer(sim, render, cfg.source)
+            self.choice_seconds = getattr(self.renderer, "choice_seconds", 0.0)
         for folder in ("frames", "states", "ply"):
             if output[folder]:
                 os.makedirs(os.path.join(out, folder), exist_ok=True)
@@ -86,7 +88,7 @@ class Outputs:
             self.images = FrameWriter(self.video, os.path.join(out, "frames") if output["frames"] else None,
                                       meshes=self.meshes)
         self.frames = 0
-        self.frame_seconds = 0.0  # what drawing frames cost the simulation's thread
+        self.draw_seconds = 0.0  # drawing frames and reading them back, on the simulation's thread
 
     def frame(self, index: int, stats: dict):
         sim, output = self.sim, self.cfg["output"]
@@ -95,7 +97,7 @@ class Outputs:
         if self.renderer is not None:
             started = time.perf_counter()
             self.images.write(index, self.renderer.render())
-            self.frame_seconds += time.perf_counter() - started
+            self.draw_seconds += time.perf_counter() - started
         if self.meshes is not None:
             self.images.write_mesh(index, sim.particles.x.to_numpy()[:sim.n])
         if output["states"] or output["vtk"] or output["ply"]:
@@ -109,6 +111,15 @@ class Outputs:
 
                 files.write_bytes(os.path.join(self.out, "ply", name + ".ply"), ply_bytes(state))
         self.frames += 1
+
+    def frame_cost(self) -> dict:
+        """What frames cost the run, in seconds: drawing them (the simulation's thread), choosing the
+        renderer, and the CPU time of the writer thread and of the encoder, which take cores from
+        the solver. Read after close() (the encoder's time is known when it has exited)."""
+        images = self.images
+        return {"draw": self.draw_seconds, "renderer_choice": self.choice_seconds,
+                "writer_cpu": images.worker_seconds if images else 0.0,
+                "encoder_cpu": images.encoder_seconds if images else 0.0}
 
     def close(self):
         try:
@@ -345,8 +356,10 @@ def summary_of(sim, cfg, arch, outputs, wall, status, message, stats) -> dict:
         "arch": arch,
         "frames": outputs.frames,
         "renderer": outputs.renderer.name if outputs.renderer else None,
-        "frame_seconds": outputs.frame_seconds,
+        "frame_seconds": sum(outputs.frame_cost().values()),  # what video and frames cost the run
+        "frame_cost": outputs.frame_cost(),
         "renderer_ms": getattr(outputs.renderer, "measured_ms", None),  # auto: what each renderer took
+        "renderer_choice": getattr(outputs.renderer, "choice", None),  # auto: "measured" or "remembered"
         "config": cfg.source,
         "final": {k: v for k, v in stats.items() if k != "problem"},
     }

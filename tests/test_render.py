@@ -77,11 +77,13 @@ def test_colour_follows_the_chosen_field(images):
     assert len(np.unique(speed[fluid_mask(speed)], axis=0)) > 10
 
 
-def run_frame(tmp_path, renderer, env=None):
+def run_frame(tmp_path, renderer, env=None, out_name=None):
+    """A short run; `auto`'s remembered choices go to a cache folder of the test's own."""
     scene_path = tmp_path / "scene.toml"
     scene_path.write_text(tiny_2d(output__frames=True, output__video=False, simulation__duration=0.05,
                                   render__renderer=renderer))
-    out = tmp_path / f"out-{renderer}"
+    out = tmp_path / (out_name or f"out-{renderer}")
+    env = {"XDG_CACHE_HOME": str(tmp_path / "cache"), **(env or {})}
     result = taichi_sph("run", scene_path, "--out", out, "--quiet", env=env, cwd=tmp_path)
     return result, out
 
@@ -107,6 +109,14 @@ def test_auto_takes_the_faster_renderer_where_vulkan_works(tmp_path):
     assert summary["renderer"] == min(measured, key=measured.get)
     assert "software renderer" not in result.stderr
     assert not (tmp_path / "imgui.ini").exists(), "GGUI's window layout file is no output of ours"
+    assert summary["renderer_choice"] == "measured" and summary["frame_cost"]["renderer_choice"] > 0
+    # The next run of this size on this machine takes the remembered choice, timing nothing.
+    result, out = run_frame(tmp_path, "auto", out_name="again")
+    assert result.returncode == 0, result.stderr
+    again = json.loads((out / "summary.json").read_text())
+    assert again["renderer"] == summary["renderer"] and again["renderer_choice"] == "remembered"
+    assert again["frame_cost"]["renderer_choice"] == 0.0
+    assert (tmp_path / "cache" / "taichi-sph" / "renderer-choice.json").is_file()
 
 
 def test_ggui_forced_without_vulkan_is_a_clear_error(tmp_path):

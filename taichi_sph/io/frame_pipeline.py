@@ -10,8 +10,10 @@ Ctrl-C) still leaves every frame it drew, playable.
 """
 import os
 import queue
+import resource
 import sys
 import threading
+import time
 
 QUEUE_FRAMES = 8  # frames drawn but not yet written: 8 × 2.8 MB at 1280×720
 
@@ -26,6 +28,11 @@ class FrameWriter:
                  meshes=None):
         self.video, self.png_folder, self.meshes = video, png_folder, meshes
         self.mesh_failures = 0
+        # What the frames cost beyond the simulation's thread: CPU seconds of this worker (frames
+        # piped to the encoder, PNGs compressed; meshes not counted: MeshWriter counts those), and
+        # of the encoder process (ffmpeg, taken when it exits at close()).
+        self.worker_seconds = 0.0
+        self.encoder_seconds = 0.0
         self.written = 0  # frames the worker has finished (video and PNG)
         self._queue = queue.Queue(maxsize=queue_frames)
         self._error = None
@@ -52,7 +59,9 @@ class FrameWriter:
             self._queue.put(None)
             self._thread.join()
             if self.video is not None:
-                self.video.close()
+                before = _children_cpu()
+                self.video.close()  # ffmpeg exits and is reaped here: its CPU time is the children's
+                self.encoder_seconds = _children_cpu() - before
             if self.meshes is not None:
                 self.meshes.close()
         self._raise_error()
@@ -71,7 +80,10 @@ class FrameWriter:
                 continue  # keep taking frames so that the simulation never blocks on a dead writer
             try:
                 work, index, payload = item
+                started = time.thread_time()
                 work(index, payload)
+                if work == self._finish:
+                    self.worker_seconds += time.thread_time() - started
             except BaseException as e:  # handed to the simulation's thread by write() or close()
                 self._error = e
 
@@ -95,3 +107,8 @@ class FrameWriter:
         except MeshFailed as e:  # one frame's surface lost, not the run (a failed write still stops it)
             self.mesh_failures += 1
             print(f"warning: the surface mesh of frame {index} failed ({e}); the run goes on", file=sys.stderr)
+
+
+def _children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime

@@ -1,7 +1,12 @@
 """Frames of a simulation as RGB arrays: GGUI in an invisible window (Vulkan), or, where no Vulkan can
 be had, the software renderer (software.py). `render.renderer = "auto"` takes the faster of the two
-where both work, and falls back to software where GGUI does not."""
+where both work, and falls back to software where GGUI does not. The choice is remembered per
+machine and scene size (CHOICES, under the user's cache folder), so only the first run of a size on
+a machine pays for timing both."""
+import json
+import math
 import os
+import platform
 import sys
 import tempfile
 import time
@@ -55,9 +60,12 @@ class VulkanUnavailable(RuntimeError):
 
 
 def make_renderer(sim, render: dict, source: str = "<config>"):
-    """The renderer `render.renderer` asks for. `auto`: where GGUI can render, both are timed on the
-    first frames and the faster kept (`measured_ms` on it says what each took); where it cannot, the
-    software renderer, which `auto` says once on stderr."""
+    """The renderer `render.renderer` asks for. `auto`: the one remembered for this machine and scene
+    size, else, where GGUI can render, both timed (a warm-up frame and a timed one each) and the
+    faster kept and remembered; where GGUI cannot render, the software renderer, which `auto` says
+    once on stderr. On the renderer: `measured_ms` (what each took, when they were timed, now or
+    when remembered), `choice` ("measured" or "remembered") and `choice_seconds` (what choosing
+    cost this run)."""
     from .software import SoftwareRenderer
 
     args = (sim, render["width"], render["height"], render["color_by"])
@@ -69,6 +77,10 @@ def make_renderer(sim, render: dict, source: str = "<config>"):
         return SoftwareRenderer(*args)
     if choice == "software":
         return SoftwareRenderer(*args)
+    key = choice_key(sim, render) if choice == "auto" else None
+    remembered = recall(key) if key else None
+    if remembered is not None and remembered["renderer"] == "software":
+        return _chosen(SoftwareRenderer(*args), remembered["ms"], "remembered", 0.0)
     try:
         ggui = OffscreenRenderer(*args)
     except VulkanUnavailable as e:
@@ -79,14 +91,77 @@ def make_renderer(sim, render: dict, source: str = "<config>"):
         return SoftwareRenderer(*args)
     if choice == "ggui":
         return ggui
+    if remembered is not None:
+        return _chosen(ggui, remembered["ms"], "remembered", 0.0)
+    started = time.perf_counter()
     candidates = {"ggui": ggui, "software": SoftwareRenderer(*args)}
-    name, seconds = fastest({k: r.render for k, r in candidates.items()})
+    name, seconds = fastest({k: r.render for k, r in candidates.items()}, rounds=1)
     for other, renderer in candidates.items():
         if other != name:
             renderer.close()
-    chosen = candidates[name]
-    chosen.measured_ms = {k: 1e3 * t for k, t in seconds.items()}
-    return chosen
+    ms = {k: 1e3 * t for k, t in seconds.items()}
+    remember(key, name, ms)
+    return _chosen(candidates[name], ms, "measured", time.perf_counter() - started)
+
+
+def _chosen(renderer, ms: dict, how: str, seconds: float):
+    renderer.measured_ms, renderer.choice, renderer.choice_seconds = ms, how, seconds
+    return renderer
+
+
+# --- the remembered choices ------------------------------------------------------------------------
+CHOICES = "renderer-choice.json"
+
+
+def choices_path() -> str:
+    """$XDG_CACHE_HOME/taichi-sph/renderer-choice.json (default ~/.cache): a cache, not an output."""
+    root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(root, "taichi-sph", CHOICES)
+
+
+def choice_key(sim, render: dict) -> str:
+    """The machine (host, CPU, Taichi's backend, the Vulkan driver asked for) and the scene's size
+    (dimension, frame size, particles to the nearest power of 2): what decides which is faster."""
+    import taichi as ti
+
+    arch = ti.lang.impl.current_cfg().arch.name
+    vulkan = os.environ.get("VK_ICD_FILENAMES") or os.environ.get("VK_DRIVER_FILES") or ""
+    size = 2 ** round(math.log2(max(sim.particles.capacity, 1)))
+    return (f"{platform.node()} {platform.machine()} {platform.processor()} {arch} vulkan={vulkan} | "
+            f"{sim.dim}D {render['width']}x{render['height']} ~{size} particles")
+
+
+def _read_choices() -> dict:
+    try:
+        with open(choices_path()) as f:
+            data = json.load(f)
+        return data if isinstance(data, dict) else {}
+    except (OSError, ValueError):
+        return {}
+
+
+def recall(key: str):
+    """The remembered {"renderer", "ms"} for key, or None."""
+    entry = _read_choices().get(key)
+    if isinstance(entry, dict) and entry.get("renderer") in ("ggui", "software"):
+        return {"renderer": entry["renderer"], "ms": entry.get("ms", {})}
+    return None
+
+
+def remember(key: str, name: str, ms: dict):
+    """Add a choice to the cache file (written whole and renamed into place; a cache that cannot be
+    written is only not remembered)."""
+    path = choices_path()
+    data = _read_choices()
+    data[key] = {"renderer": name, "ms": {k: round(v, 2) for k, v in ms.items()}}
+    try:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        tmp = f"{path}.tmp-{os.getpid()}"
+        with open(tmp, "w") as f:
+            json.dump(data, f, indent=1)
+        os.replace(tmp, path)
+    except OSError:
+        pass
 
 
 def fastest(draws: dict, rounds: int = 3):
