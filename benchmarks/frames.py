@@ -6,7 +6,7 @@
 
 `--whole-run`: what frames cost a whole `run` (issue 22: a 3D dam break of 30k particles, muller03,
 0.5 s at 60 fps, 31 frames; the default): the run with video and without, alternated R times after
-one untimed run (the kernel cache warm), each time's wall seconds and its summary's frame_seconds;
+one untimed run (the kernel cache warm, auto's renderer choice made and remembered), each time's wall seconds and its summary's frame_seconds;
 frames' share of the run is (with − without) / with, of the best of each.
 
 For each config: advance N steps (so the fluid has spread and splashed), then draw the same state
@@ -88,7 +88,10 @@ def whole_run(config: str, sets: list, rounds: int, json_path: str | None):
                 "frame_seconds": summary["frame_seconds"], "frame_cost": summary.get("frame_cost"),
                 "renderer": summary["renderer"], "particles": summary["particles"]}
 
-    run(False)  # compiles (the kernel cache)
+    # Compiles (the kernel cache), and lets render.renderer = "auto" time and remember its choice,
+    # as a first run of this size on a machine does (later runs take the remembered one).
+    first = run(True)
+    print(f"  first run (untimed): renderer choice {first['frame_cost']['renderer_choice']:.2f} s", flush=True)
     rows = {True: [], False: []}
     for _ in range(rounds):
         for video in (True, False):
@@ -104,7 +107,7 @@ def whole_run(config: str, sets: list, rounds: int, json_path: str | None):
           f"without: frames {100 * share:.1f}% of the run; summary's frame_seconds "
           f"{with_video['frame_seconds']:.2f} s ({100 * with_video['frame_seconds'] / with_video['run_wall']:.1f}%)")
     if json_path:
-        Path(json_path).write_text(json.dumps({"with_video": rows[True], "without": rows[False],
+        Path(json_path).write_text(json.dumps({"first": first, "with_video": rows[True], "without": rows[False],
                                                "share": share}, indent=2) + "\n")
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from taichi_sph.io.frame_pipeline import FrameWriter
-from taichi_sph.io.mesh import MeshFailed, MeshWriter, enclosed_volume, open_edges, read_ply_mesh
+from taichi_sph.io.mesh import MeshWriter, enclosed_volume, open_edges, read_ply_mesh
 
 from cli_helpers import error_line, taichi_sph, tiny_2d, toml_text
 
@@ -74,27 +74,19 @@ def test_bad_mesh_settings_are_bad_input(tmp_path, setting):
     assert setting.split("=")[0] in line
 
 
-class FlakyMeshes:
-    """A MeshWriter whose reconstruction of frame 1 fails."""
+def test_a_failed_reconstruction_is_one_warning_and_the_frames_go_on(tank, tmp_path, capsys):
+    # Positions splashsurf cannot grid (a particle a million km away) fail; the next frame is written.
+    from taichi_sph.config import load
 
-    def __init__(self):
-        self.written = []
-
-    def write(self, index, positions):
-        if index == 1:
-            raise MeshFailed("no surface")
-        self.written.append(index)
-
-    def close(self):
-        pass
-
-
-def test_a_failed_reconstruction_is_one_warning_and_the_frames_go_on(capsys):
-    meshes = FlakyMeshes()
-    writer = FrameWriter(meshes=meshes)
-    for index in range(4):
-        writer.write_mesh(index, np.zeros((10, 3)))
+    out, _ = tank
+    x = np.load(out / "final_state.npz")["x"]
+    far = x.copy()
+    far[0] = 1e9
+    writer = FrameWriter(meshes=MeshWriter(str(tmp_path), load(str(out / "config.toml"))))
+    for index, positions in enumerate([x, far, x]):
+        writer.write_mesh(index, positions)
     writer.close()
-    assert meshes.written == [0, 2, 3] and writer.mesh_failures == 1
+    assert sorted(p.name for p in tmp_path.glob("*.ply")) == ["frame_00000.ply", "frame_00002.ply"]
+    assert writer.mesh_failures == 1 and writer.meshes.written == 2
     warnings = capsys.readouterr().err.strip().splitlines()
-    assert len(warnings) == 1 and warnings[0].startswith("warning:") and "frame 1" in warnings[0]
+    assert len(warnings) == 1 and warnings[0].startswith("warning:") and "frame 1" in warnings[0], warnings

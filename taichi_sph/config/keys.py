@@ -283,7 +283,7 @@ PARAMS: list[Param] = [
     P("output.mesh_smoothing_length", "float", 2.0,
       "the surface mesh's SPH smoothing length, in particle radii r = (3/4π)^⅓ fluid.spacing (the "
       "sphere of the particle's volume; the kernel reaches 2 of these)", lo=0.5, hi=10.0),
-    P("output.mesh_cube_size", "float", 0.75,
+    P("output.mesh_cube_size", "float", 1.0,
       "the surface mesh's marching-cubes cell, in particle radii (smaller: finer and slower)",
       lo=0.1, hi=4.0),
     P("output.mesh_smoothing_iterations", "int", 0,

@@ -9,6 +9,9 @@ volume is ours. Measured on a resting lattice tank (tests/test_mesh.py): the mes
 encloses the particles' volume N Δx³ to about 1% with the defaults.
 """
 import math
+import pickle
+import subprocess
+import sys
 
 import numpy as np
 
@@ -34,33 +37,32 @@ class MeshWriter:
                              mesh_smoothing_iters=int(output["mesh_smoothing_iterations"]) or None)
         self.written = 0
         self.seconds = 0.0  # reconstruction and writing, in the output worker
-        # The child process starts (and imports splashsurf) now, while the scene compiles.
-        self._pool = None
+        # The process that runs splashsurf: started now, so that its imports overlap the compiling.
+        self._child = None
         self._start()
 
     def _start(self):
-        from concurrent.futures import ProcessPoolExecutor
-        import multiprocessing
-
-        # Spawned, not forked: the parent runs Taichi's threads.
-        self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
-        self._pool.submit(surface, None, 0.0, {})
+        # A session of its own, as ffmpeg's: a Ctrl-C at the terminal reaches only us, and we close it.
+        self._child = subprocess.Popen([sys.executable, "-m", "taichi_sph.io.mesh"], stdin=subprocess.PIPE,
+                                       stdout=subprocess.PIPE, start_new_session=True)
 
     def reconstruct(self, x: np.ndarray):
         """The surface of the particles at x: (vertices (V, 3) float32, triangles (T, 3) int32),
-        computed in a child process: pysplashsurf holds the GIL while it works (measured: the
-        calling process's other threads stall for the whole reconstruction, ~1 s at 30k), and the
-        simulation's thread must go on stepping meanwhile."""
-        from concurrent.futures.process import BrokenProcessPool
-
-        if self._pool is None:
+        computed in a child process (`python -m taichi_sph.io.mesh`, fed through a pipe):
+        pysplashsurf holds the GIL while it works (measured: the calling process's other threads
+        stall for the whole reconstruction, ~1 s at 30k), and the simulation's thread must go on
+        stepping meanwhile. A child that died is replaced at the next call."""
+        if self._child is None or self._child.poll() is not None:
             self._start()
         try:
-            return self._pool.submit(surface, np.ascontiguousarray(x, np.float32), self.radius,
-                                     self.settings).result()
-        except BrokenProcessPool:  # the child died (e.g. out of memory): a new one for the next frame
-            self._pool = None
-            raise
+            _send(self._child.stdin, (np.ascontiguousarray(x, np.float32), self.radius, self.settings))
+            reply = _receive(self._child.stdout)
+        except (OSError, EOFError):
+            self.close()
+            raise RuntimeError("the surface reconstruction's process stopped") from None
+        if reply[0] != "ok":
+            raise RuntimeError(reply[1])
+        return reply[1], reply[2]
 
     def write(self, index: int, x: np.ndarray) -> int:
         """Reconstruct and write frame `index`; its number of triangles. A failed reconstruction
@@ -78,36 +80,54 @@ class MeshWriter:
         return len(triangles)
 
     def close(self):
-        if self._pool is not None:
-            self._pool.shutdown()
-            # The child process starts (and imports splashsurf) now, while the scene compiles.
-        self._pool = None
-        self._start()
-
-    def _start(self):
-        from concurrent.futures import ProcessPoolExecutor
-        import multiprocessing
-
-        # Spawned, not forked: the parent runs Taichi's threads.
-        self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
-        self._pool.submit(surface, None, 0.0, {})
+        if self._child is not None:
+            try:
+                self._child.stdin.close()  # the child's loop ends at end of input
+                self._child.wait(timeout=30)
+            except (OSError, subprocess.TimeoutExpired):
+                self._child.kill()
+            self._child = None
 
 
 class MeshFailed(RuntimeError):
     pass
 
 
-def surface(x: np.ndarray, radius: float, settings: dict):
-    """splashsurf's surface of particles at x (run in MeshWriter's child process; x None: only
-    import it)."""
+def _send(stream, obj):
+    data = pickle.dumps(obj, protocol=5)
+    stream.write(len(data).to_bytes(8, "little") + data)
+    stream.flush()
+
+
+def _receive(stream):
+    head = stream.read(8)
+    if len(head) < 8:
+        raise EOFError
+    size = int.from_bytes(head, "little")
+    data = stream.read(size)
+    if len(data) < size:
+        raise EOFError
+    return pickle.loads(data)
+
+
+def _serve():
+    """The child: reconstruct each (x, radius, settings) read from stdin, reply on stdout."""
     import pysplashsurf
 
-    if x is None:
-        return None
-
-    mesh, _ = pysplashsurf.reconstruction_pipeline(x, particle_radius=radius, mesh_cleanup=True, **settings)
-    tri = mesh.mesh if hasattr(mesh, "mesh") else mesh
-    return np.asarray(tri.vertices, np.float32), np.asarray(tri.triangles, np.int32)
+    stdin, stdout = sys.stdin.buffer, sys.stdout.buffer
+    while True:
+        try:
+            x, radius, settings = _receive(stdin)
+        except EOFError:
+            return
+        try:
+            mesh, _ = pysplashsurf.reconstruction_pipeline(x, particle_radius=radius, mesh_cleanup=True, **settings)
+            tri = mesh.mesh if hasattr(mesh, "mesh") else mesh
+            reply = ("ok", np.asarray(tri.vertices, np.float32), np.asarray(tri.triangles, np.int32))
+        except Exception as e:  # splashsurf's own failure: the parent's one-line warning says it
+            said = str(e).split("Stack backtrace")[0]  # its Rust error chain, then a backtrace
+            reply = ("error", "; ".join(line.strip() for line in said.splitlines() if line.strip()))
+        _send(stdout, reply)
 
 
 def ply_mesh_bytes(vertices: np.ndarray, triangles: np.ndarray) -> bytes:
@@ -145,3 +165,7 @@ def open_edges(triangles: np.ndarray) -> int:
     edges = np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]]), axis=1)
     _, counts = np.unique(edges, axis=0, return_counts=True)
     return int((counts != 2).sum())
+
+
+if __name__ == "__main__":
+    _serve()
