@@ -12,6 +12,7 @@ import math
 import pickle
 import subprocess
 import sys
+import time
 
 import numpy as np
 
@@ -67,8 +68,6 @@ class MeshWriter:
     def write(self, index: int, x: np.ndarray) -> int:
         """Reconstruct and write frame `index`; its number of triangles. A failed reconstruction
         raises MeshFailed (nothing written), a failed write its OSError."""
-        import time
-
         started = time.perf_counter()
         try:
             vertices, triangles = self.reconstruct(x)

@@ -61,8 +61,7 @@ class VulkanUnavailable(RuntimeError):
 
 def make_renderer(sim, render: dict, source: str = "<config>"):
     """The renderer `render.renderer` asks for. `auto`: the one remembered for this machine and scene
-    size, else, where GGUI can render, both timed (a warm-up frame and a timed one each) and the
-    faster kept and remembered; where GGUI cannot render, the software renderer, which `auto` says
+    size, else, where GGUI can render, both timed (choose) and the faster kept and remembered; where GGUI cannot render, the software renderer, which `auto` says
     once on stderr. On the renderer: `measured_ms` (what each took, when they were timed, now or
     when remembered), `choice` ("measured" or "remembered") and `choice_seconds` (what choosing
     cost this run)."""
@@ -94,14 +93,12 @@ def make_renderer(sim, render: dict, source: str = "<config>"):
     if remembered is not None:
         return _chosen(ggui, remembered["ms"], "remembered", 0.0)
     started = time.perf_counter()
-    candidates = {"ggui": ggui, "software": SoftwareRenderer(*args)}
-    name, seconds = fastest({k: r.render for k, r in candidates.items()}, rounds=1)
-    for other, renderer in candidates.items():
-        if other != name:
-            renderer.close()
+    software = SoftwareRenderer(*args)
+    name, seconds = choose(ggui.render, software.render)
+    (software if name == "ggui" else ggui).close()
     ms = {k: 1e3 * t for k, t in seconds.items()}
     remember(key, name, ms)
-    return _chosen(candidates[name], ms, "measured", time.perf_counter() - started)
+    return _chosen(ggui if name == "ggui" else software, ms, "measured", time.perf_counter() - started)
 
 
 def _chosen(renderer, ms: dict, how: str, seconds: float):
@@ -164,24 +161,31 @@ def remember(key: str, name: str, ms: dict):
         pass
 
 
-def fastest(draws: dict, rounds: int = 3):
-    """The name of the fastest of `draws` (name → a function that draws a frame), and the best time of
-    each over `rounds` interleaved rounds, after one untimed call each (JIT compiling, first uploads).
-    Taken on the machine at hand: which one wins depends on it (lavapipe's GGUI against Taichi on
-    the CPU, a GPU's), and guessing it from the backend's name was wrong both ways."""
+SECOND_LOOK = 2.0  # GGUI's first frame within this factor of software's: time a second one
+
+
+def choose(ggui, software):
+    """"ggui" or "software", whichever draws a frame faster on the machine at hand, and the seconds
+    each took: the software renderer's second frame (its first compiles its kernels), against GGUI's
+    first (its setup included, so an upper bound), and only where that is close, GGUI's second.
+    Choosing then costs one frame of GGUI where it is far slower (lavapipe: 1.2 s against 82 ms for
+    30k particles in 3D), and two where it is close. Which one wins depends on the machine
+    (lavapipe's GGUI against Taichi on the CPU, a GPU's), and guessing it from the backend's name
+    was wrong both ways."""
     import taichi as ti
 
-    for draw in draws.values():
+    def timed(draw):
+        ti.sync()
+        t = time.perf_counter()
         draw()
-    ti.sync()
-    best = {name: float("inf") for name in draws}
-    for _ in range(rounds):
-        for name, draw in draws.items():
-            started = time.perf_counter()
-            draw()
-            ti.sync()
-            best[name] = min(best[name], time.perf_counter() - started)
-    return min(best, key=best.get), best
+        ti.sync()
+        return time.perf_counter() - t
+
+    software()
+    seconds = {"software": timed(software), "ggui": timed(ggui)}
+    if seconds["ggui"] <= SECOND_LOOK * seconds["software"]:
+        seconds["ggui"] = timed(ggui)
+    return min(seconds, key=seconds.get), seconds
 
 
 class _CapturedStderr:
