@@ -10,17 +10,16 @@ the upper left, and a bright rim where the water meets the air). Particles the b
 (the flow breaking), never where it is slow, so a resting tank shows none.
 
 Every pass is a Taichi kernel over the particles, the grid's nodes or the frame's pixels, the same
-on a CPU and a GPU (atomic adds into the grid); a frame of 10k particles at 1280×720 costs a few ms
-on two CPU cores (benchmarks/frames.py).
+on a CPU and a GPU (atomic adds into the grid); a frame of 10k particles at 1280×720 costs about 10 ms
+of CPU time, the particle renderer's or a little less (benchmarks/frames.py).
 """
 import math
 
-import numpy as np
 import taichi as ti
 
 from ..config.scales import reference_speed
 from .ggui import BACKGROUND, BOX_COLOR
-from .software import BACKGROUND_PACKED
+from .software import BACKGROUND_PACKED, FOAM, FOAM_SPEED  # foam: the 3D surface's thresholds and colour
 
 CELL = 1.0  # the grid's cell, in particle spacings: at rest each node then holds about one particle
 MARGIN = 4  # nodes beyond the container on each side (the splat's and the filter's reach)
@@ -28,8 +27,6 @@ EDGE = (0.30, 0.50)  # coverage where the water's edge begins, and where it is o
 SPRAY = 0.40  # a particle where the body's coverage is below this is drawn as a droplet
 DROPLET = 0.8  # a droplet's radius, in drawn particle radii
 RELIEF = 2.5  # how steeply the coverage's gradient tilts the normal (a height field's slope)
-FOAM_SPEED = (0.55, 0.95)  # foam begins, and is full, at these multiples of v_ref = √(2 g H)
-FOAM = (0.90, 0.95, 0.98)
 FOAM_MAX = 0.75  # the most of the water's colour foam replaces
 RIM = 0.22  # the brightening of the surface line where the water meets the air
 
@@ -86,10 +83,10 @@ class Water2D:
 
     # --- the grid ------------------------------------------------------------------------------
     @ti.func
-    def _foam(self, i):
+    def _foam(self, i, v_ref):
         """Fast water, where the flow breaks: 0 below FOAM_SPEED[0] × v_ref (a resting tank, a
-        settling one), rising smoothly to 1."""
-        s = (self.particles.v[i].norm() / self.v_ref - FOAM_SPEED[0]) / (FOAM_SPEED[1] - FOAM_SPEED[0])
+        settling one), rising smoothly to 1 at FOAM_SPEED[1] × v_ref."""
+        s = (self.particles.v[i].norm() / v_ref - FOAM_SPEED[0]) / (FOAM_SPEED[1] - FOAM_SPEED[0])
         s = ti.min(ti.max(s, 0.0), 1.0)
         return s * s * (3.0 - 2.0 * s)
 
@@ -112,7 +109,7 @@ class Water2D:
                 ti.atomic_add(self.acc[near][1], c[0])
                 ti.atomic_add(self.acc[near][2], c[1])
                 ti.atomic_add(self.acc[near][3], c[2])
-                ti.atomic_add(self.acc[near][4], self._foam(i))
+                ti.atomic_add(self.acc[near][4], self._foam(i, v_ref))
                 ti.atomic_add(self.acc[near][5], 1.0)  # what the colour and foam are averages over
 
     @ti.kernel
