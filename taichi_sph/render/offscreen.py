@@ -94,11 +94,14 @@ def make_renderer(sim, render: dict, source: str = "<config>"):
         return _chosen(ggui, remembered["ms"], "remembered", 0.0)
     started = time.perf_counter()
     software = SoftwareRenderer(*args)
-    name, seconds = choose(ggui.render, software.render)
+    name, seconds, warm_up = choose(ggui.render, software.render)
     (software if name == "ggui" else ggui).close()
     ms = {k: 1e3 * t for k, t in seconds.items()}
     remember(key, name, ms)
-    return _chosen(ggui if name == "ggui" else software, ms, "measured", time.perf_counter() - started)
+    # The software renderer's first frame (compiling) is no cost of choosing where it is chosen: its
+    # first frame in the run would have paid it.
+    cost = time.perf_counter() - started - (warm_up if name == "software" else 0.0)
+    return _chosen(ggui if name == "ggui" else software, ms, "measured", cost)
 
 
 def _chosen(renderer, ms: dict, how: str, seconds: float):
@@ -165,13 +168,14 @@ SECOND_LOOK = 2.0  # GGUI's first frame within this factor of software's: time a
 
 
 def choose(ggui, software):
-    """"ggui" or "software", whichever draws a frame faster on the machine at hand, and the seconds
-    each took: the software renderer's second frame (its first compiles its kernels), against GGUI's
-    first (its setup included, so an upper bound), and only where that is close, GGUI's second.
-    Choosing then costs one frame of GGUI where it is far slower (lavapipe: 1.2 s against 82 ms for
-    30k particles in 3D), and two where it is close. Which one wins depends on the machine
-    (lavapipe's GGUI against Taichi on the CPU, a GPU's), and guessing it from the backend's name
-    was wrong both ways."""
+    """"ggui" or "software", whichever draws a frame faster on the machine at hand, the seconds each
+    took, and those of the software renderer's first frame (it compiles its kernels). Timed: the
+    software renderer's second frame against GGUI's first (its setup included, so an upper bound),
+    and only where that is close, GGUI's second. Choosing then costs one frame of each where GGUI is
+    far slower (measured with lavapipe, 30k particles in 3D at 1280×720: GGUI 1.95 s, software 72
+    ms), and one more of GGUI where they are close. Which one wins depends on the machine (lavapipe's
+    GGUI against Taichi on the CPU, a GPU's), and guessing it from the backend's name was wrong both
+    ways."""
     import taichi as ti
 
     def timed(draw):
@@ -181,11 +185,11 @@ def choose(ggui, software):
         ti.sync()
         return time.perf_counter() - t
 
-    software()
+    warm_up = timed(software)
     seconds = {"software": timed(software), "ggui": timed(ggui)}
     if seconds["ggui"] <= SECOND_LOOK * seconds["software"]:
         seconds["ggui"] = timed(ggui)
-    return min(seconds, key=seconds.get), seconds
+    return min(seconds, key=seconds.get), seconds, warm_up
 
 
 class _CapturedStderr:
