@@ -6,8 +6,9 @@
 
 `--whole-run`: what frames cost a whole `run` (issue 22: a 3D dam break of 30k particles, muller03,
 0.5 s at 60 fps, 31 frames; the default): the run with video and without, alternated R times after
-one untimed run (the kernel cache warm, auto's renderer choice made and remembered), each time's wall seconds and its summary's frame_seconds;
-frames' share of the run is (with − without) / with, of the best of each.
+one untimed run (the kernel cache warm, auto's renderer choice made and remembered), each time's
+wall seconds and its summary's frame_seconds; frames' share of the run is (with − without) / with,
+of the best of each.
 
 For each config: advance N steps (so the fluid has spread and splashed), then draw the same state
 with every renderer (and the software renderer's surface style), R rounds interleaved (each
@@ -79,12 +80,10 @@ def whole_run(config: str, sets: list, rounds: int, json_path: str | None):
 
     def run(video: bool) -> dict:
         folder = os.path.join(out, f"video-{video}")
-        t = time.perf_counter()
         subprocess.run([sys.executable, "-m", "taichi_sph", "run", config, "--out", folder, "--quiet",
                         "--set", f"output.video={str(video).lower()}", *base], check=True, cwd=ROOT)
-        wall = time.perf_counter() - t
         summary = json.loads(Path(folder, "summary.json").read_text())
-        return {"wall": wall, "run_wall": summary["wall_seconds"], "frames": summary["frames"],
+        return {"run_wall": summary["wall_seconds"], "frames": summary["frames"],
                 "frame_seconds": summary["frame_seconds"], "frame_cost": summary.get("frame_cost"),
                 "renderer": summary["renderer"], "particles": summary["particles"]}
 

@@ -61,8 +61,8 @@ class VulkanUnavailable(RuntimeError):
 
 def make_renderer(sim, render: dict, source: str = "<config>"):
     """The renderer `render.renderer` asks for. `auto`: the one remembered for this machine and scene
-    size, else, where GGUI can render, both timed (choose) and the faster kept and remembered; where GGUI cannot render, the software renderer, which `auto` says
-    once on stderr. On the renderer: `measured_ms` (what each took, when they were timed, now or
+    size, else, where GGUI can render, both timed (choose) and the faster kept and remembered; where
+    GGUI cannot render, the software renderer, which `auto` says once on stderr. On the renderer: `measured_ms` (what each took, when they were timed, now or
     when remembered), `choice` ("measured" or "remembered") and `choice_seconds` (what choosing
     cost this run)."""
     from .software import SoftwareRenderer
