@@ -4,7 +4,7 @@ checks against the container.
 - Blocks (`[[block]]`): a cell-centred lattice of spacing Δx, round(width/Δx) particles per axis.
 - Obstacles (`[[obstacle]]`): boxes and spheres (circles in 2D) as signed distances and as surface
   samples (`box_shell`, `sphere_shell`, also the container's shell of boundary particles). As walls
-  they act in boundary/obstacles.py, and are drawn by render/obstacle_mesh.py.
+  they act in boundary/obstacles.py, and are drawn by rendering/obstacle_mesh.py.
 - Nozzles (`[[emitter]]`): a row (2D) or a disc (3D) of lattice points across the jet; emitters.py
   emits from them.
 

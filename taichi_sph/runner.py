@@ -56,10 +56,12 @@ class Outputs:
         self.out, self.cfg, self.sim = out, cfg, sim
         output, render = cfg["output"], cfg["render"]
         self.renderer = self.video = self.vtk = None
+        self.choice_seconds = 0.0  # render.renderer = "auto": the frames drawn to choose one
         if output["video"] or output["frames"]:
             from .rendering.offscreen import make_renderer
 
             self.renderer = make_renderer(sim, render, cfg.source)
+            self.choice_seconds = getattr(self.renderer, "choice_seconds", 0.0)
         for folder in ("frames", "states", "ply"):
             if output[folder]:
                 os.makedirs(os.path.join(out, folder), exist_ok=True)
@@ -68,8 +70,14 @@ class Outputs:
 
             self.vtk = VtkSeries(os.path.join(out, "vtk"))
         self.stats = files.StatsWriter(os.path.join(out, "stats.csv"), STATS_COLUMNS + sim.stats_columns)
-        self.images = None  # encodes and writes the frames while the simulation goes on
-        if self.renderer is not None:
+        self.images = None  # encodes and writes the frames (and meshes) while the simulation goes on
+        self.meshes = None
+        if output["mesh"]:
+            from .io.mesh import MeshWriter
+
+            os.makedirs(os.path.join(out, "meshes"), exist_ok=True)
+            self.meshes = MeshWriter(os.path.join(out, "meshes"), cfg)
+        if self.renderer is not None or self.meshes is not None:
             from .io.frame_pipeline import FrameWriter
 
             if output["video"]:
@@ -77,9 +85,10 @@ class Outputs:
 
                 self.video = VideoWriter(os.path.join(out, "video.mp4"), render["width"], render["height"],
                                          render["fps"])
-            self.images = FrameWriter(self.video, os.path.join(out, "frames") if output["frames"] else None)
+            self.images = FrameWriter(self.video, os.path.join(out, "frames") if output["frames"] else None,
+                                      meshes=self.meshes)
         self.frames = 0
-        self.frame_seconds = 0.0  # what drawing frames cost the simulation's thread
+        self.draw_seconds = 0.0  # drawing frames and reading them back, on the simulation's thread
 
     def frame(self, index: int, stats: dict):
         sim, output = self.sim, self.cfg["output"]
@@ -88,7 +97,9 @@ class Outputs:
         if self.renderer is not None:
             started = time.perf_counter()
             self.images.write(index, self.renderer.render())
-            self.frame_seconds += time.perf_counter() - started
+            self.draw_seconds += time.perf_counter() - started
+        if self.meshes is not None:
+            self.images.write_mesh(index, sim.particles.x.to_numpy()[:sim.n])
         if output["states"] or output["vtk"] or output["ply"]:
             state = sim.state()
             if output["states"]:
@@ -100,6 +111,15 @@ class Outputs:
 
                 files.write_bytes(os.path.join(self.out, "ply", name + ".ply"), ply_bytes(state))
         self.frames += 1
+
+    def frame_cost(self) -> dict:
+        """What frames cost the run, in seconds: drawing them (the simulation's thread), choosing the
+        renderer, and the CPU time of the writer thread and of the encoder, which take cores from
+        the solver. Read after close() (the encoder's time is known when it has exited)."""
+        images = self.images
+        return {"draw": self.draw_seconds, "renderer_choice": self.choice_seconds,
+                "writer_cpu": images.worker_seconds if images else 0.0,
+                "encoder_cpu": images.encoder_seconds if images else 0.0}
 
     def close(self):
         try:
@@ -166,7 +186,7 @@ def inject_fault(sim, fault: str):
 # What a run writes into its folder (outdir.py refuses any of these that its manifest does not list).
 RUN_FILES = ("config.toml", "summary.json", "stats.csv", "video.mp4", "final_state.npz",
              "frames/frame_*.png", "states/frame_*.npz", "vtk/frame_*.vtp", "vtk/frames.pvd",
-             "ply/frame_*.ply")
+             "ply/frame_*.ply", "meshes/frame_*.ply")
 
 
 def run(cfg, out: str, arch: str, quiet: bool = False, source=None, default_root: str | None = None,
@@ -338,11 +358,17 @@ def summary_of(sim, cfg, arch, outputs, wall, status, message, stats) -> dict:
         "arch": arch,
         "frames": outputs.frames,
         "renderer": outputs.renderer.name if outputs.renderer else None,
-        "frame_seconds": outputs.frame_seconds,
+        "frame_seconds": sum(outputs.frame_cost().values()),  # what video and frames cost the run
+        "frame_cost": outputs.frame_cost(),
         "renderer_ms": getattr(outputs.renderer, "measured_ms", None),  # auto: what each renderer took
+        "renderer_choice": getattr(outputs.renderer, "choice", None),  # auto: "measured" or "remembered"
         "config": cfg.source,
         "final": {k: v for k, v in stats.items() if k != "problem"},
     }
+    if outputs.meshes is not None:  # what the surface meshes cost the output worker
+        m = outputs.meshes
+        summary["meshes"] = {"written": m.written, "failed": outputs.images.mesh_failures,
+                             "seconds": m.seconds, "seconds_per_mesh": m.seconds / m.written if m.written else None}
     if message:
         summary["message"] = message
     return summary

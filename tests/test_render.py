@@ -77,11 +77,13 @@ def test_colour_follows_the_chosen_field(images):
     assert len(np.unique(speed[fluid_mask(speed)], axis=0)) > 10
 
 
-def run_frame(tmp_path, renderer, env=None):
+def run_frame(tmp_path, renderer, env=None, out_name=None):
+    """A short run; `auto`'s remembered choices go to a cache folder of the test's own."""
     scene_path = tmp_path / "scene.toml"
     scene_path.write_text(tiny_2d(output__frames=True, output__video=False, simulation__duration=0.05,
                                   render__renderer=renderer))
-    out = tmp_path / f"out-{renderer}"
+    out = tmp_path / (out_name or f"out-{renderer}")
+    env = {"XDG_CACHE_HOME": str(tmp_path / "cache"), **(env or {})}
     result = taichi_sph("run", scene_path, "--out", out, "--quiet", env=env, cwd=tmp_path)
     return result, out
 
@@ -107,6 +109,14 @@ def test_auto_takes_the_faster_renderer_where_vulkan_works(tmp_path):
     assert summary["renderer"] == min(measured, key=measured.get)
     assert "software renderer" not in result.stderr
     assert not (tmp_path / "imgui.ini").exists(), "GGUI's window layout file is no output of ours"
+    assert summary["renderer_choice"] == "measured" and summary["frame_cost"]["renderer_choice"] > 0
+    # The next run of this size on this machine takes the remembered choice, timing nothing.
+    result, out = run_frame(tmp_path, "auto", out_name="again")
+    assert result.returncode == 0, result.stderr
+    again = json.loads((out / "summary.json").read_text())
+    assert again["renderer"] == summary["renderer"] and again["renderer_choice"] == "remembered"
+    assert again["frame_cost"]["renderer_choice"] == 0.0
+    assert (tmp_path / "cache" / "taichi-sph" / "renderer-choice.json").is_file()
 
 
 def test_ggui_forced_without_vulkan_is_a_clear_error(tmp_path):
@@ -173,3 +183,36 @@ def test_the_tiled_and_the_splatting_rasterizers_draw_the_same_frame(dim):
     a, b = tiled.render(), splatted.render()
     assert fluid_mask(a).mean() > 0.03
     assert np.array_equal(a, b)
+
+
+def test_the_3d_surface_has_no_foam_on_still_water_and_foam_where_it_breaks():
+    # A layer over the floor, its surface particles hopping about as a settling tank's do (issue 21:
+    # max |v| 0.11 m/s, here 0.1 v_ref at random): switching foam off changes no pixel. The control:
+    # the same state made fast changes many (the surface particles are under-dense, as spray is).
+    from taichi_sph.config.scales import reference_speed
+
+    lower, upper = [0.0] * 3, [1.0, 0.5, 0.6]
+    raw = {"simulation": {"dim": 3}, "fluid": {"spacing": 0.04}, "domain": {"lower": lower, "upper": upper},
+           "block": [{"lower": lower, "upper": [1.0, 0.12, 0.6]}],
+           "render": {"width": 200, "height": 100, "style": "surface", "color_max": 2.0}}  # colours fixed
+    sim = Simulation(resolve(raw, source="<test>"))
+    sim.advance(1)  # the densities of the lattice
+    v_ref = reference_speed(sim.config)
+    v = sim.particles.v.to_numpy()
+    hop = np.random.default_rng(1).normal(size=(sim.n, 3))
+    v[:sim.n] = 0.1 * v_ref * hop / np.linalg.norm(hop, axis=1, keepdims=True)
+    sim.particles.v.from_numpy(v)
+    renderer = SoftwareRenderer(sim, 200, 100, "speed")
+
+    def foam_pixels():
+        renderer.foam = 0.0
+        plain = renderer.render()
+        renderer.foam = 0.8
+        foamy = renderer.render()
+        assert fluid_mask(plain).mean() > 0.1
+        return (np.abs(foamy.astype(int) - plain).max(axis=-1) > 2).sum()
+
+    assert foam_pixels() == 0
+    v[:sim.n] = [1.2 * v_ref, 0.0, 0.0]
+    sim.particles.v.from_numpy(v)
+    assert foam_pixels() > 200

@@ -1,7 +1,12 @@
 """Frames of a simulation as RGB arrays: GGUI in an invisible window (Vulkan), or, where no Vulkan can
 be had, the software renderer (software.py). `render.renderer = "auto"` takes the faster of the two
-where both work, and falls back to software where GGUI does not."""
+where both work, and falls back to software where GGUI does not. The choice is remembered per
+machine and scene size (CHOICES, under the user's cache folder), so only the first run of a size on
+a machine pays for timing both."""
+import json
+import math
 import os
+import platform
 import sys
 import tempfile
 import time
@@ -58,19 +63,26 @@ class VulkanUnavailable(RuntimeError):
 
 def make_renderer(sim, render: dict, source: str = "<config>"):
     """The renderer `render.renderer` asks for, drawing with the settings `render` (the render.* keys
-    by their short names: the scene's `config["render"]`, or the Python API's). `auto`: where GGUI can render, both are timed on the
-    first frames and the faster kept (`measured_ms` on it says what each took); where it cannot, the
-    software renderer, which `auto` says once on stderr."""
+    by their short names: the scene's `config["render"]`, or the Python API's). `auto`: the one
+    remembered for this machine and scene size, else, where GGUI can render, both timed (choose) and
+    the faster kept and remembered; where GGUI cannot render, the software renderer, which `auto`
+    says once on stderr. On the renderer: `measured_ms` (what each took, when they were timed, now or
+    when remembered), `choice` ("measured" or "remembered") and `choice_seconds` (what choosing
+    cost this run)."""
     from .software import SoftwareRenderer
 
     choice = render["renderer"]
-    if render["style"] == "surface" and sim.dim == 3:  # a style only the software renderer draws
+    if render["style"] == "surface":  # a style only the software renderer draws
         if choice == "ggui":
             raise UserError('render.style = "surface" is drawn by the software renderer only: expected '
                             '"auto" or "software"', source=source, key="render.renderer")
         return SoftwareRenderer(sim, **render)
     if choice == "software":
         return SoftwareRenderer(sim, **render)
+    key = choice_key(sim, render) if choice == "auto" else None
+    remembered = recall(key) if key else None
+    if remembered is not None and remembered["renderer"] == "software":
+        return _chosen(SoftwareRenderer(sim, **render), remembered["ms"], "remembered", 0.0)
     try:
         ggui = OffscreenRenderer(sim, **render)
     except VulkanUnavailable as e:
@@ -81,34 +93,106 @@ def make_renderer(sim, render: dict, source: str = "<config>"):
         return SoftwareRenderer(sim, **render)
     if choice == "ggui":
         return ggui
-    candidates = {"ggui": ggui, "software": SoftwareRenderer(sim, **render)}
-    name, seconds = fastest({k: r.render for k, r in candidates.items()})
-    for other, renderer in candidates.items():
-        if other != name:
-            renderer.close()
-    chosen = candidates[name]
-    chosen.measured_ms = {k: 1e3 * t for k, t in seconds.items()}
-    return chosen
+    if remembered is not None:
+        return _chosen(ggui, remembered["ms"], "remembered", 0.0)
+    started = time.perf_counter()
+    software = SoftwareRenderer(sim, **render)
+    name, seconds, warm_up = choose(ggui.render, software.render)
+    (software if name == "ggui" else ggui).close()
+    ms = {k: 1e3 * t for k, t in seconds.items()}
+    remember(key, name, ms)
+    # The software renderer's first frame (compiling) is no cost of choosing where it is chosen: its
+    # first frame in the run would have paid it.
+    cost = time.perf_counter() - started - (warm_up if name == "software" else 0.0)
+    return _chosen(ggui if name == "ggui" else software, ms, "measured", cost)
 
 
-def fastest(draws: dict, rounds: int = 3):
-    """The name of the fastest of `draws` (name → a function that draws a frame), and the best time of
-    each over `rounds` interleaved rounds, after one untimed call each (JIT compiling, first uploads).
-    Taken on the machine at hand: which one wins depends on it (lavapipe's GGUI against Taichi on
-    the CPU, a GPU's), and guessing it from the backend's name was wrong both ways."""
+def _chosen(renderer, ms: dict, how: str, seconds: float):
+    renderer.measured_ms, renderer.choice, renderer.choice_seconds = ms, how, seconds
+    return renderer
+
+
+# --- the remembered choices ------------------------------------------------------------------------
+CHOICES = "renderer-choice.json"
+
+
+def choices_path() -> str:
+    """$XDG_CACHE_HOME/taichi-sph/renderer-choice.json (default ~/.cache): a cache, not an output."""
+    root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(root, "taichi-sph", CHOICES)
+
+
+def choice_key(sim, render: dict) -> str:
+    """The machine (host, CPU, Taichi's backend, the Vulkan driver asked for) and the scene's size
+    (dimension, frame size, particles to the nearest power of 2): what decides which is faster."""
     import taichi as ti
 
-    for draw in draws.values():
+    arch = ti.lang.impl.current_cfg().arch.name
+    vulkan = os.environ.get("VK_ICD_FILENAMES") or os.environ.get("VK_DRIVER_FILES") or ""
+    size = 2 ** round(math.log2(max(sim.particles.capacity, 1)))
+    return (f"{platform.node()} {platform.machine()} {platform.processor()} {arch} vulkan={vulkan} | "
+            f"{sim.dim}D {render['width']}x{render['height']} ~{size} particles")
+
+
+def _read_choices() -> dict:
+    try:
+        with open(choices_path()) as f:
+            data = json.load(f)
+        return data if isinstance(data, dict) else {}
+    except (OSError, ValueError):
+        return {}
+
+
+def recall(key: str):
+    """The remembered {"renderer", "ms"} for key, or None."""
+    entry = _read_choices().get(key)
+    if isinstance(entry, dict) and entry.get("renderer") in ("ggui", "software"):
+        return {"renderer": entry["renderer"], "ms": entry.get("ms", {})}
+    return None
+
+
+def remember(key: str, name: str, ms: dict):
+    """Add a choice to the cache file (written whole and renamed into place; a cache that cannot be
+    written is only not remembered)."""
+    path = choices_path()
+    data = _read_choices()
+    data[key] = {"renderer": name, "ms": {k: round(v, 2) for k, v in ms.items()}}
+    try:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        tmp = f"{path}.tmp-{os.getpid()}"
+        with open(tmp, "w") as f:
+            json.dump(data, f, indent=1)
+        os.replace(tmp, path)
+    except OSError:
+        pass
+
+
+SECOND_LOOK = 2.0  # GGUI's first frame within this factor of software's: time a second one
+
+
+def choose(ggui, software):
+    """"ggui" or "software", whichever draws a frame faster on the machine at hand, the seconds each
+    took, and those of the software renderer's first frame (it compiles its kernels). Timed: the
+    software renderer's second frame against GGUI's first (its setup included, so an upper bound),
+    and only where that is close, GGUI's second. Choosing then costs one frame of each where GGUI is
+    far slower (measured with lavapipe, 30k particles in 3D at 1280×720: GGUI 1.95 s, software 72
+    ms), and one more of GGUI where they are close. Which one wins depends on the machine (lavapipe's
+    GGUI against Taichi on the CPU, a GPU's), and guessing it from the backend's name was wrong both
+    ways."""
+    import taichi as ti
+
+    def timed(draw):
+        ti.sync()
+        t = time.perf_counter()
         draw()
-    ti.sync()
-    best = {name: float("inf") for name in draws}
-    for _ in range(rounds):
-        for name, draw in draws.items():
-            started = time.perf_counter()
-            draw()
-            ti.sync()
-            best[name] = min(best[name], time.perf_counter() - started)
-    return min(best, key=best.get), best
+        ti.sync()
+        return time.perf_counter() - t
+
+    warm_up = timed(software)
+    seconds = {"software": timed(software), "ggui": timed(ggui)}
+    if seconds["ggui"] <= SECOND_LOOK * seconds["software"]:
+        seconds["ggui"] = timed(ggui)
+    return min(seconds, key=seconds.get), seconds, warm_up
 
 
 class _CapturedStderr:
