@@ -48,8 +48,8 @@ def test_vulkan_steps_like_cpu(vulkan):
 def test_vulkan_runs_flip_like_cpu(vulkan):
     # 20 steps of flip: parallel sweeps and atomic scatter on Vulkan, serial ones on the CPU, so the
     # sums are added in another order, and the flow amplifies that round-off (measured: 0.17% of a
-    # spacing after 20 steps; 0.4-0.7% since the push separation); a wrong kernel on one backend would be
-    # off by whole spacings.
+    # spacing after 20 steps with the PBF separation, 1.1% with the push and the swell band, growing
+    # about 2x a step at the front); a wrong kernel on one backend would be off by whole spacings.
     x_cpu, x_gpu = np.array(run_check("cpu")["x_flip"]), np.array(vulkan["x_flip"])
     assert x_cpu.shape == x_gpu.shape
-    assert np.abs(x_cpu - x_gpu).max() < 1e-2 * 0.01
+    assert np.abs(x_cpu - x_gpu).max() < 0.05 * 0.01

@@ -48,8 +48,9 @@ Choices where the papers are silent (or differ):
   only where it is above 1 expanded a resting tank (+6% energy in 1 s).
 - The separation only pushes, and only pairs closer than GAP = 0.95 Δx: a fluid at rest is not
   moved, and the grid keeps the fluid together. Measured on the demo (10k, 2D, 3 s, mean /
-  worst-frame SPH compression, reflecting walls and boundary particles): a gap of 0.9 Δx 0.64-0.75%
-  / 1.8-2.9%, 0.95 Δx 0.47-0.57% / 1.1-1.5%. At exactly Δx (0.36-0.44% / 1.0-1.6%) every pair of
+  worst-frame SPH compression, reflecting walls and boundary particles, before the swell band
+  below, which raises them to 0.88-0.96% / 1.6-2.2%): a gap of 0.9 Δx 0.64-0.75% / 1.8-2.9%,
+  0.95 Δx 0.47-0.57% / 1.1-1.5%. At exactly Δx (0.36-0.44% / 1.0-1.6%) every pair of
   the rest lattice sits on the push's threshold: round-off then grew 2-3x a step at a front, and
   CPU and Vulkan runs parted by 15% of a spacing in 20 steps (at 0.95 Δx: 0.4-0.7%). It replaced a
   PBF density constraint (two neighbour passes, 62% of the step; 0.88% / 2.2% at the same CFL), and
@@ -60,6 +61,13 @@ Choices where the papers are silent (or differ):
   density's minimum, so any round-off raises it somewhere, and pushing that apart disturbs the
   lattice further: a resting tank's energy grew from round-off to +2.5% in 1 s (the PBF constraint,
   which pulled particles back towards the lattice, had hidden this).
+- It also draws together the fluid of an inner cell (its neighbours all fluid) whose particles lie
+  more than SWELL_BAND (8%) below ρ0 on average, by the same potential with the opposite sign. The
+  push packs particles looser than the lattice, and nothing else restores the volume: without it the
+  demo's mean density fell to 0.87 ρ0 by t = 6 s (PBF constraint: 0.94 ρ0), with it 0.95 ρ0. A
+  narrower band trades swelling for compression (an SPH density's spread is a few per cent, so a
+  mean near ρ0 puts half the particles above it): 5% gave 0.96 ρ0 and 1.1% mean compression, 0
+  (both ways) 0.98 ρ0 and 1.6%, over the 1% target.
 - Advection by the midpoint rule: at a CFL of 2.5 the straight line along v (the same step otherwise)
   gave 1.0% / 3.4%, the midpoint 0.7% / 3.4%; its second velocity sample costs about a tenth of
   the step.
@@ -92,6 +100,7 @@ AIR, FLUID, SOLID = 0, 1, 2
 SOR = 1.9  # over-relaxation of Gauss–Seidel; 1.9 converges a 70-cell column ~5x faster than 1.0
 SWEEPS_PER_LAUNCH = 8  # red-black sweeps unrolled in one kernel: fewer launches, bounded compile time
 DEAD_BAND = 0.002  # compression below this is not pushed back by the drift compensation (see above)
+SWELL_BAND = 0.08  # an inner cell's particles this far below ρ0 on average are drawn together (see above)
 COLD_START = 8  # times the sweeps, in the first step after a reset
 THETA_MIN = 0.01  # the nearest the surface may come to a fluid cell's centre, in cells (conditioning)
 GAP = 0.95  # of Δx: the separation parts pairs closer than this
@@ -140,6 +149,7 @@ class FLIP(Solver):
         self.spread = ti.field(ti.f32, **padded)  # q: the drift compensation's potential, likewise
         self.fill = ti.field(ti.f32, res)  # the part of the cell the particles' squares cover
         self.compression = ti.field(ti.f32, res)  # Σ max(ρ_i/ρ0 − 1, 0) over the cell's particles
+        self.excess = ti.field(ti.f32, res)  # Σ (ρ_i/ρ0 − 1), both signs
         self.members = ti.field(ti.i32, res)  # particles in the cell
         self.rhs = ti.field(ti.f32, res)
         self.rhs_spread = ti.field(ti.f32, res)
@@ -312,6 +322,7 @@ class FLIP(Solver):
         for I in ti.grouped(self.fill):
             self.fill[I] = 0.0
             self.compression[I] = 0.0
+            self.excess[I] = 0.0
             self.members[I] = 0
         # Serial on a CPU too: there the adds need no atomics (measured 10x faster on 2 busy cores).
         ti.loop_config(serialize=self.serial)
@@ -331,7 +342,9 @@ class FLIP(Solver):
                     self.weight[a][base + off] += w
             c = self.cell_of(x)
             self.deposit_fill(x, c)
-            self.compression[c] += ti.max(self.particles.density[i] / self.rest_density - 1.0 - DEAD_BAND, 0.0)
+            e = self.particles.density[i] / self.rest_density - 1.0
+            self.compression[c] += ti.max(e - DEAD_BAND, 0.0)
+            self.excess[c] += e
             self.members[c] += 1
         for I in ti.grouped(self.fill):
             if self.cell_type[I] == AIR and self.fill[I] >= 0.5:
@@ -357,7 +370,12 @@ class FLIP(Solver):
                 for a in ti.static(range(self.dim)):
                     div += (self.u[a][I + ti.Vector(self.unit[a])] - self.u[a][I]) / self.dx[a]
                 self.rhs[I] = -div
-                self.rhs_spread[I] = self.drift[None] * self.compression[I] / ti.max(self.members[I], 1) / self.dt[None]
+                members = ti.max(self.members[I], 1)
+                c = self.compression[I] / members
+                if self._inner(I):  # the surface's cells are short of neighbours, not expanded
+                    e = self.excess[I] / members
+                    c = ti.max(e - DEAD_BAND, 0.0) + ti.min(e + SWELL_BAND, 0.0)
+                self.rhs_spread[I] = self.drift[None] * c / self.dt[None]
                 # Not warm-started: q answers this step's compression only (a source's potential
                 # reaches the whole fluid, and carried over it piles up: 10x in 0.3 s).
                 self.spread[I] = 0.0
@@ -379,6 +397,16 @@ class FLIP(Solver):
             else:
                 self.pressure[I] = 0.0  # air, and warm starts of cells that emptied
                 self.spread[I] = 0.0
+
+    @ti.func
+    def _inner(self, I):
+        """A fluid cell whose 2·dim neighbours are fluid too."""
+        inner = True
+        for a in ti.static(range(self.dim)):
+            for s in ti.static((-1, 1)):
+                if self.cell_type[I + s * ti.Vector(self.unit[a])] != FLUID:
+                    inner = False
+        return inner
 
     @ti.func
     def surface_fraction(self, fluid, air):

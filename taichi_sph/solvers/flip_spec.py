@@ -7,7 +7,8 @@ may cross per step before the transfers and the once-a-step separation miss the 
 derived step's CFL number (v_ref Δt / h, h being the cell). Measured on the 2D dam break (10k, APIC,
 32 sweeps, midpoint advection), mean SPH compression over 3 s / worst frame, reflecting walls and
 boundary particles, each step run at nearby lengths too (the flow is chaotic: a step 1% longer is
-another run): CFL 2.0 (7.0 ms) 0.47-0.57% / 1.1-1.5%. With the separation's gap at Δx: 2.0
+another run): CFL 2.0 (7.0 ms) 0.88-0.96% / 1.6-2.2% (without flip.py's swell band 0.47-0.57% /
+1.1-1.5%). Without the swell band and with the separation's gap at Δx: 2.0
 0.34-0.44% / 1.0-1.6%; 2.25 (7.9 ms) 0.51-1.19% / 1.6-2.6% (over the 1% target in one run of
 three); 3.0 (10.5 ms) 1.2-2.8% / 4.5-12.8%. FLIP_MAX_CFL is where the worst frame passes 5%.
 """
