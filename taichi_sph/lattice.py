@@ -1,8 +1,9 @@
 """Sums over the rest lattice, computed once on the host: the calibrations that make rest states exact.
 
 The fluid starts on a cubic lattice of spacing Δx, and a particle's SPH sums there are not their
-integrals (at h = 2Δx the poly6 density sum overshoots by 1.5% in 2D). Masses, boundary volumes and
-PBF's constraint scale are therefore taken from the lattice itself, for whichever kernel a solver uses.
+integrals (at h = 2Δx the poly6 density sum overshoots by 1.5% in 2D). Masses, boundary volumes,
+muller03's pressure-gradient factor, the viscosity's Laplacian scale and the density constraint's S0
+(pbf, flip) are therefore taken from the lattice itself, for whichever kernel a solver uses.
 """
 import math
 
@@ -58,3 +59,12 @@ def laplacian_sum(dim: int, spacing: float, h: float, weight, volume: float) -> 
     viscous operator Σ_j V (v_j − v_i) w(r_ij) gives on the lattice (1 where it is exact)."""
     x = offsets(dim, spacing, h)
     return float((volume * 0.5 * x[:, 1] ** 2 * weight(np.linalg.norm(x, axis=1))).sum())
+
+
+def rest_gradient_sum(dim: int, spacing: float, h: float, volume: float) -> float:
+    """S0 = Σ_k |∇_k C_i|² for a particle inside the rest lattice (∇_i C_i vanishes there)."""
+    x = offsets(dim, spacing, h)
+    r = np.linalg.norm(x, axis=1)
+    x, r = x[r > 0], r[r > 0]
+    dw = coefficients(dim, h)["spiky_grad"] * (h - r) ** 2  # |∇W| = −dW/dr, as a signed scalar
+    return float(((volume * dw) ** 2).sum())

@@ -62,8 +62,9 @@ import numpy as np
 import taichi as ti
 
 from ..geometry import signed_distance
+from ..lattice import rest_gradient_sum
 from .base import Solver
-from .pbf import DensityConstraint, constraint_sum, rest_gradient_sum
+from .density_constraint import DensityConstraint, constraint_sum
 
 AIR, FLUID, SOLID = 0, 1, 2
 SOR = 1.9  # over-relaxation of Gauss–Seidel; 1.9 converges a 70-cell column ~5x faster than 1.0

@@ -39,44 +39,15 @@ Choices where the paper is silent:
   seen from one side only: momentum drifts by ~10⁻⁶ of the impulse exchanged. Vorticity confinement
   is an external force.
 """
-import numpy as np
 import taichi as ti
 
-from .. import lattice
 from ..kernels import coefficients
+from ..lattice import rest_gradient_sum
 from .base import Solver
+from .density_constraint import DensityConstraint, constraint_sum
 from .pbf_spec import reference_step
 
 MAX_CORRECTION = 0.1  # of h: how far one λ may move a particle (about)
-
-
-class DensityConstraint:
-    """The density constraint's sums (Macklin & Müller 2013, eq. 8-11) for Grid.for_all_neighbors:
-    ρ_i, Σ_j |∇_j C_i|² and ∇_i C_i, split into the fluid's and the walls' shares. pbf's constraint
-    pass and flip's separation both sum them (into a constraint_sum struct)."""
-
-    @ti.func
-    def _grad_c(self, rij, r2):
-        """∇_j C_i = −(m/ρ0) ∇W_ij for a fluid neighbour j; the j = i term is 0."""
-        return (self.mass / self.rest_density) * self.kernels.spiky_grad(rij, ti.sqrt(r2))
-
-    @ti.func
-    def _constraint_pair(self, i, j, rij, r2, s: ti.template()):
-        g = self._grad_c(rij, r2)
-        self.density_pair(i, j, rij, r2, s)
-        s.grad2 += g.dot(g)
-        s.grad += g
-
-    @ti.func
-    def _constraint_wall(self, i, b, rib, r2, s: ti.template()):
-        self.boundary.density_wall(i, b, rib, r2, s)
-        psi = self.boundary.particles.psi[b]
-        s.grad_wall += (psi / self.rest_density) * self.kernels.spiky_grad(rib, ti.sqrt(r2))
-
-
-def constraint_sum(dim: int):
-    vec, f32 = ti.types.vector(dim, ti.f32), ti.f32
-    return ti.types.struct(fluid=f32, wall=f32, grad2=f32, grad=vec, grad_wall=vec)
 
 
 @ti.data_oriented
@@ -287,12 +258,3 @@ def confinement(n, w):
         return ti.Vector([n[1] * w[0], -n[0] * w[0]])
     else:
         return n.cross(w)
-
-
-def rest_gradient_sum(dim: int, spacing: float, h: float, volume: float) -> float:
-    """S0 = Σ_k |∇_k C_i|² for a particle inside the rest lattice (∇_i C_i vanishes there)."""
-    x = lattice.offsets(dim, spacing, h)
-    r = np.linalg.norm(x, axis=1)
-    x, r = x[r > 0], r[r > 0]
-    dw = coefficients(dim, h)["spiky_grad"] * (h - r) ** 2  # |∇W| = −dW/dr, as a signed scalar
-    return float(((volume * dw) ** 2).sum())
