@@ -50,7 +50,7 @@ Choices where the papers are silent or leave options:
 - Boundary particles (Akinci): they add Ψ_b W_ib to ρ_i and act as fluid at rest density carrying the
   fluid particle's own κ_i (pressure mirroring): v_i −= Δt 2κ_i/ρ_i Σ_b Ψ_b ∇W_ib; α_i counts that
   push. Without mirroring a wall cannot hold up the fluid resting on it. They also carry the weight of
-  the fluid between them and the particle (see _viscosity_wall). `boundary.friction` scales both
+  the fluid between them and the particle (see _nonpressure_wall). `boundary.friction` scales both
   viscosities against them, which see them move at the no-slip v_b (boundary/particles.py). The
   stabilising one against the walls is a friction hundreds of times water's: validate's dam break
   runs out at dZ/dT 0.50 at a/20 and 0.89 at a/80, against the experiment's 1.71. Measured without
@@ -120,7 +120,7 @@ class DFSPH(Solver):
         # What each pass sums (Grid.for_all_neighbors); fluid and wall are the density's (base.py).
         self.AlphaSum = ti.types.struct(fluid=f32, wall=f32, count=f32, grad2=f32, grad=vec, grad_wall=vec)
         # After the sums, particle i's own values that pair reads, loaded once (the _start functions).
-        self.ViscositySum = ti.types.struct(visc=vec, art=vec, wall_weight=vec, wall_visc=vec, wall_art=vec,
+        self.NonPressureSum = ti.types.struct(visc=vec, art=vec, wall_weight=vec, wall_visc=vec, wall_art=vec,
                                             v=vec, rho=f32)
         self.RateSum = ti.types.struct(drho=f32, v=vec)
         self.PressureSum = ti.types.struct(dv=vec, k=f32)
@@ -166,8 +166,8 @@ class DFSPH(Solver):
         self.alpha[i] = rho / denom if denom > self.alpha_floor else 0.0
 
     @ti.func
-    def _viscosity_start(self, i):
-        return self.ViscositySum(v=self.particles.v[i], rho=self.particles.density[i])
+    def _nonpressure_start(self, i):
+        return self.NonPressureSum(v=self.particles.v[i], rho=self.particles.density[i])
 
     @ti.func
     def _viscosity_terms(self, vij, rij, r2, k):
@@ -178,14 +178,14 @@ class DFSPH(Solver):
         return (k_r * rij.dot(grad)) * vij, (k_r * vij.dot(rij)) * grad
 
     @ti.func
-    def _viscosity_pair(self, i, j, rij, r2, s: ti.template()):
+    def _nonpressure_pair(self, i, j, rij, r2, s: ti.template()):
         k = self.mass / (s.rho * self.particles.density[j])
         visc, art = self._viscosity_terms(s.v - self.particles.v[j], rij, r2, k)
         s.visc += visc
         s.art += art
 
     @ti.func
-    def _viscosity_wall(self, i, b, rib, r2, s: ti.template()):
+    def _nonpressure_wall(self, i, b, rib, r2, s: ti.template()):
         # A boundary particle carries p_i plus the weight of the fluid between them, p_b = p_i +
         # ρ0 g·(x_b − x_i) (Adami et al. 2012, for a wall at rest); the ρ0 g·(x_b − x_i) part does not
         # depend on κ, so it is applied here: −Ψ_b (ρ0 g·(x_b − x_i))/ρ0² ∇W_ib. Without it the
@@ -199,7 +199,8 @@ class DFSPH(Solver):
         s.wall_art += art
 
     @ti.func
-    def _viscosity_done(self, i, s):
+    def _nonpressure_done(self, i, s):
+        """a_i = g + the mouse's force + the walls' head + both viscosities, and the CFL step it allows."""
         x, v = self.particles.x[i], self.particles.v[i]
         friction = self.boundary.friction[None]
         mu = self.viscosity[None] * self.laplacian_scale
@@ -250,8 +251,8 @@ class DFSPH(Solver):
         """Non-pressure accelerations into acc, and the CFL step they allow into dt_cfl."""
         self.dt_cfl[None] = self.dt_max[None]
         self.boundary.wall_velocities()
-        self.grid.for_all_neighbors(self._viscosity_pair, self._viscosity_wall, self._viscosity_start,
-                                    self._viscosity_done, lanes=1)
+        self.grid.for_all_neighbors(self._nonpressure_pair, self._nonpressure_wall, self._nonpressure_start,
+                                    self._nonpressure_done, lanes=1)
 
     @ti.func
     def density_rate(self):
