@@ -115,10 +115,13 @@ P = Param
 PARAMS: list[Param] = [
     # --- simulation -------------------------------------------------------------------------
     P("simulation.dim", "choice", 2, "spatial dimension", choices=(2, 3)),
-    P("simulation.solver", "choice", "muller03", "the SPH method", choices=SOLVER_NAMES),
+    P("simulation.solver", "choice", "muller03",
+      "the fluid solver: an SPH method (muller03, pbf, dfsph) or flip's particles on a pressure grid",
+      choices=SOLVER_NAMES),
     P("simulation.dt", "float", DERIVED,
       "time step (`dfsph`: the longest; its CFL condition picks each); derived: muller03 0.4 of the "
-      "stability bound, pbf and dfsph a whole number of steps per 1/60 s (solvers/<name>_spec.py)", "s",
+      "stability bound, pbf and dfsph a whole number of steps per 1/60 s, flip the time to cross 2 "
+      "cells (h) at the largest free-fall speed (solvers/<name>_spec.py)", "s",
       lo=0.0, lo_open=True, live=True),
     P("simulation.duration", "float", 2.0, "simulated time that `run` covers", "s",
       lo=0.0, lo_open=True),
