@@ -29,6 +29,7 @@ assert {s for s, _ in CASES} == set(SOLVER_NAMES) and {b for _, b in CASES} == s
 # What every solver must show at a/20, unless EXPECTED records otherwise for it.
 TARGETS = {
     "front": metrics.FRONT_TARGET,  # the issue's: mean |ΔZ| against Martin & Moyce over T ≤ 3.3, unshifted
+    "release": metrics.RELEASE_TARGET,  # the same at the fitted release offset T0 (issue 22)
     "front_speed": 0.10,  # ours: |dZ/dT / experiment − 1| over 0.8 ≤ T ≤ 3.3 (experiment: 1.14)
     "hydrostatic": hydrostatic.TARGET,  # the issue's: max over layers of |p / (ρ0 g depth) − 1|
     "pressure_ratio": 1.0,  # p / (ρ0 g depth) at rest: physical
@@ -68,6 +69,7 @@ EXPECTED = {
         # No-slip walls (boundary.friction = 1, with the artificial viscosity against the wall too):
         # 0.112, shift −0.01, dZ/dT 1.00 (−13%), with the shift 0.111 (taichi-sph validate, a/20).
         "front": 0.125,
+        "release": 0.125,  # its own shift is −0.01: T0 = 0 (0 ≤ T0), the unshifted 0.112
         "front_speed": 0.15,
         # The tank meets the physical 2%: layers 1.005-1.010 ρ0 g d at D/20, 0.85% at the side walls
         # (averaged over every step of the last tenth; hydrostatic.AVERAGE_FRACTION says why).
@@ -119,6 +121,13 @@ def test_front_against_martin_moyce(cases, solver, boundary):
     assert abs(sim_speed / exp_speed - 1) <= want["front_speed"], (sim_speed, exp_speed)
     # A fitted shift can only improve the fit, and it is reported with its error.
     assert errors.mean_abs_dz_shifted <= errors.mean_abs_dz
+    # The offset form: a release offset T0 within its bounds (0 among them, so never worse than
+    # unshifted), the front within the target at it, and T0 in milliseconds at the experiment's a.
+    release = metrics.release_fit(c.fronts, experiment.martin_moyce_front())
+    assert metrics.RELEASE_OFFSETS[0] == 0.0 <= release.offset <= metrics.RELEASE_OFFSETS[-1] == 0.35
+    (n, at_T0), = release.errors
+    assert n == RESOLUTION and at_T0 <= errors.mean_abs_dz and at_T0 <= want["release"], release
+    assert release.milliseconds == pytest.approx(1e3 * release.offset * math.sqrt(run.a / (2 * 9.81)))
 
 
 @pytest.mark.parametrize("solver,boundary", CASES)
@@ -161,6 +170,52 @@ def test_the_default_solvers_front_error_does_not_grow_with_resolution(refined):
     assert metrics.to_reference(coarse, fine) <= 1.0 / RESOLUTION
 
 
+def test_the_default_solver_meets_the_front_with_one_release_offset(refined):
+    # Issue 22's target: flip within 0.06 of the experiment at every resolution at one offset T0
+    # common to them, not growing (measured with `taichi-sph validate`: T0 = 0.29, 15.6 ms; 0.041,
+    # 0.039, 0.036 at a/20, a/40, a/80). Unshifted (T0 = 0, the control) the same fronts miss it.
+    data = experiment.martin_moyce_front()
+    release = metrics.release_fit(list(refined), data)
+    assert release.met and [n for n, _ in release.errors] == [RESOLUTION, REFINED], release
+    assert release.offset > 0.0
+    unshifted = [metrics.mean_abs_dz(run.T, run.Z, data.T, data.Z) for run, _ in refined]
+    assert max(unshifted) > metrics.RELEASE_TARGET, unshifted
+
+
+def test_the_release_offset_is_one_bounded_fit_common_to_the_resolutions():
+    # Fronts that are the experiment's curve run ahead by 0.16, 0.24 and 0.2 (a/20, a/40, a/80): each
+    # run's own shift differs, the common T0 (least mean error over the three) is the median lead, and
+    # all three are within the target at it, not growing.
+    T = np.linspace(0, 4, 401)
+    curve = lambda t: 1 + 0.3 * t**2  # noqa: E731
+    T_exp = np.array([0.8, 1.2, 1.6, 2.3, 2.9, 3.3, 3.6])
+    data = experiment.FrontData(np.full(len(T_exp), 2.25), T_exp, curve(T_exp))
+
+    def fronts(*curves):
+        runs = [dam_break.DamBreakRun("flip", "reflect", 0.057, n, 0, 0.0, T=T, Z=z)
+                for n, z in zip((20, 40, 80), curves)]
+        return [(r, metrics.front_errors(r, data)) for r in runs]
+
+    ahead = fronts(curve(T + 0.16), curve(T + 0.24), curve(T + 0.2))
+    assert [e.shift for _, e in ahead] == [pytest.approx(s) for s in (0.16, 0.24, 0.2)]
+    release = metrics.release_fit(ahead, data)
+    assert release.offset == pytest.approx(0.2) and release.met, release
+    assert 0.0 < release.errors[0][1] <= metrics.RELEASE_TARGET and release.errors[2][1] < 1e-9
+    assert release.milliseconds == pytest.approx(1e3 * 0.2 * math.sqrt(0.057 / (2 * 9.81)))
+    # Bounded: a front 0.5 ahead gets T0 = 0.35 and misses; one behind gets 0 (no negative release).
+    assert metrics.release_fit(fronts(curve(T + 0.5)), data).offset == pytest.approx(0.35)
+    assert not metrics.release_fit(fronts(curve(T + 0.5)), data).met
+    assert metrics.release_fit(fronts(curve(T - 0.2)), data).offset == 0.0
+    # Controls: an error that grows with resolution, or a shape no offset fixes, is not met.
+    growing = metrics.release_fit(fronts(curve(T + 0.2), curve(T + 0.2), curve(T + 0.2) + 0.05), data)
+    assert [e for _, e in growing.errors] == [pytest.approx(0), pytest.approx(0), pytest.approx(0.05)]
+    assert not growing.met
+    assert not metrics.release_fit(fronts(curve(T + 0.2) + 0.2 * np.sin(4 * T)), data).met
+    # A front that covers no error window is not judged.
+    short = dam_break.DamBreakRun("flip", "reflect", 0.057, 20, 0, 0.0, T=T[:20], Z=curve(T[:20]))
+    assert metrics.release_fit([(short, None)], data) is None
+
+
 def test_the_report_gives_each_fronts_distance_from_the_converged_one(cases, refined, tmp_path, monkeypatch):
     # The a/40 front stands in for the converged one (suite.REFERENCE_RESOLUTION) here.
     monkeypatch.setattr(plots, "available", lambda: False)
@@ -174,6 +229,16 @@ def test_the_report_gives_each_fronts_distance_from_the_converged_one(cases, ref
         distance = metrics.to_reference(c.fronts[0][0], fine)
         assert r["dam_break"][0]["from_converged"] == pytest.approx(distance)
         assert f"| {c.solver} | {c.boundary} | " in text and f" | {distance:.3f} | " in text
+        # Which of the three ways each case meets, with the release offset's numbers.
+        judged = metrics.judge(c.fronts, fine, experiment.martin_moyce_front())
+        assert r["front"]["meets"] == judged.meets
+        assert r["front"]["release_offset"]["T0"] == judged.release.offset
+        assert r["front"]["release_offset"]["milliseconds"] == pytest.approx(judged.release.milliseconds)
+        assert r["front"]["unshifted"]["met"] == judged.unshifted_met
+        verdict = [line for line in lines if line.startswith("front, ") and f" {c.name}: " in line]
+        assert len(verdict) == 1 and f"{len(judged.meets)} of the 3 ways met" in verdict[0], verdict
+        assert f"release offset T0 = {judged.release.offset:.2f} ({judged.release.milliseconds:.1f} ms" in verdict[0]
+    assert "release T0 (ms)" in text
     assert any(line.startswith("front against the converged one") for line in lines)
 
 

@@ -17,6 +17,7 @@ import numpy as np
 
 DATA = Path(__file__).with_name("martin_moyce_1952_front_fig3.csv")
 COLUMN_ASPECT = 2.0  # n² = 2: the column is 2a high
+G = 9.81  # m/s²: g, for times in seconds at the experiment's scale (the scenes' default gravity)
 
 
 def front_time(t, a: float, g: float):

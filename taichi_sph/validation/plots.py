@@ -87,12 +87,13 @@ def convergence(cases, path: str):
 
 
 def front_convergence(cases, path: str, reference=None):
-    """mean |ΔZ| against a/Δx per case, unshifted (judged) and at the fitted shift, and the shift; with
-    the converged front, each case's distance from it (log-log)."""
+    """mean |ΔZ| against a/Δx per case, unshifted and at the case's release offset T0 (both judged);
+    each run's fitted shift s and T0; with the converged front, each case's distance from it (log-log)."""
     plt = _pyplot()
     fig, axes = plt.subplots(1, 3 if reference is not None else 2, figsize=(16 if reference is not None else 11, 5.0))
     err, shift = axes[:2]
     ns = sorted({r.resolution for c in cases for r, _ in c.fronts})
+    data = experiment.martin_moyce_front()
     for c in cases:
         pts = [(r.resolution, e) for r, e in c.fronts if e]
         if not pts:
@@ -102,13 +103,16 @@ def front_convergence(cases, path: str, reference=None):
         if c.boundary != "reflect":  # the wall models of one solver often coincide: tell them apart
             bold["ls"] = "--"
         line = err.plot(n, [e.mean_abs_dz for _, e in pts], label=c.name, **bold)[0]
-        err.plot(n, [e.mean_abs_dz_shifted for _, e in pts], ":", color=line.get_color(), marker=".")
+        release = metrics.release_fit(c.fronts, data)
+        err.plot(n, [v for _, v in release.errors], ":", color=line.get_color(), marker=".")
         shift.plot(n, [e.shift for _, e in pts], color=line.get_color(), label=c.name, **bold)
+        shift.plot(n, [release.offset] * len(n), ":", color=line.get_color())
         if reference is not None:
             near = metrics.distances_to_reference(c.fronts, reference)
             axes[2].plot([k for k, _ in near], [d for _, d in near], color=line.get_color(), **bold)
     err.axhline(metrics.FRONT_TARGET, color="k", lw=0.8, ls="--", label=f"target {metrics.FRONT_TARGET:g}")
-    err.plot([], [], "k:", marker=".", label="dotted: at the fitted shift s")
+    err.axhline(metrics.RELEASE_TARGET, color="k", lw=0.8, ls=":", label=f"target at T0, {metrics.RELEASE_TARGET:g}")
+    err.plot([], [], "k:", marker=".", label="dotted: at the case's release offset T0")
     if reference is not None:
         conv = axes[2]
         first = [0.1 * ns[0] / k for k in ns]  # a first-order slope, for the eye
@@ -124,8 +128,8 @@ def front_convergence(cases, path: str, reference=None):
         ax.set_xlabel("resolution a/Δx")
     err.set(ylabel="mean |ΔZ| over T ≤ 3.3 (unshifted: solid)", ylim=(0, None),
             title="front error against Martin & Moyce")
-    shift.set(ylabel="fitted shift s (> 0: the simulation runs ahead)",
-              title="how far ahead of the experiment, in T")
+    shift.set(ylabel="shift in T (> 0: the simulation runs ahead)",
+              title="each run's fitted s; dotted: the case's release offset T0")
     shift.axhline(0, color="0.6", lw=0.8)
     handles, labels = err.get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=5, fontsize=8, frameon=False)

@@ -90,11 +90,14 @@ def convergence_table(cases, reference=None) -> str:
     head = ["solver", "boundary"] + [f"mean abs ΔZ, a/{n}" for n in ns] + ["grows?"]
     if reference is not None:
         head += [f"from converged, a/{n}" for n in ns] + ["falls?"]
+    head += ["release T0 (ms)"] + [f"at T0, a/{n}" for n in ns] + [f"within {metrics.RELEASE_TARGET:g}?"]
     head += [f"s; at s, a/{n}" for n in ns]
     head += [f"H(τ={tau:g}), a/{n}" for tau in dam_break.HEIGHT_TAUS for n in ns]
-    head += [f"wall s, a/{n}" for n in ns]
+    head += [f"wall s, a/{n}" for n in ns] + ["meets"]
     rows = []
+    data = experiment.martin_moyce_front()
     for c in cases:
+        judged = metrics.judge(c.fronts, reference, data)
         by_n = {r.resolution: (r, e) for r, e in c.fronts}
         cell = lambda n, f: f(*by_n[n]) if n in by_n else "—"  # noqa: E731
         errors = [e.mean_abs_dz for r, e in c.fronts if e]
@@ -105,10 +108,14 @@ def convergence_table(cases, reference=None) -> str:
         if reference is not None:
             near = metrics.distances_to_reference(c.fronts, reference)
             row += [_f(dict(near).get(n)) for n in ns] + [_falls(near)]
+        release = judged.release
+        at = dict(release.errors) if release else {}
+        row += [f"{release.offset:.2f} ({release.milliseconds:.1f})" if release else "—"]
+        row += [_f(at.get(n)) for n in ns] + [_yes(release and release.met)]
         row += [cell(n, lambda r, e: f"{e.shift:+.2f}; {e.mean_abs_dz_shifted:.3f}" if e else "—") for n in ns]
         row += [cell(n, lambda r, e: _f(r.height_at(tau), 2)) for tau in dam_break.HEIGHT_TAUS for n in ns]
         row += [cell(n, lambda r, e: f"{r.wall_seconds:.0f}") for n in ns]
-        rows.append(row)
+        rows.append(row + [", ".join(judged.meets) or "none"])
     return _table(head, rows)
 
 
@@ -144,6 +151,10 @@ def _falls(distances: list[tuple[int, float]]) -> str:
     return "—" if len(distances) < 2 else "yes" if metrics.falls(distances) else "no"
 
 
+def _yes(met: bool | None) -> str:
+    return "—" if met is None else "yes" if met else "no"
+
+
 def _met(value: float, target: float) -> str:
     return "met" if value <= target else f"missed by {value - target:.3f}"
 
@@ -152,18 +163,8 @@ def verdicts(cases, reference=None) -> list[str]:
     """One line per target: met or missed, and by how much. The front is judged at the finest
     resolution each solver ran, where the solution has converged most. With the converged front,
     a line on which cases approach it."""
-    lines = []
-    for c in cases:
-        if c.solver != metrics.DEFAULT_SOLVER:
-            continue
-        errors = [(r.resolution, e.mean_abs_dz) for r, e in c.fronts if e]
-        listed = ", ".join(f"{v:.3f} at a/{n}" for n, v in errors)
-        worst = max((v for _, v in errors), default=math.nan)
-        trend = ("" if len(errors) < 2 else "; does not grow" if not metrics.grows([v for _, v in errors])
-                 else "; GROWS")
-        lines.append(f"front, the default solver {c.name}: mean |ΔZ| {listed} unshifted (target ≤ "
-                     f"{metrics.FRONT_TARGET:.2f} at each: {_met(worst, metrics.FRONT_TARGET)}{trend}, "
-                     f"tolerance {metrics.REFINEMENT_TOLERANCE:g} per halving of Δx)")
+    data = experiment.martin_moyce_front()
+    lines = [_front_verdict(c, metrics.judge(c.fronts, reference, data)) for c in cases]
     finest = [(c, r, e) for c in cases for r, e in c.fronts[-1:] if e]
     if finest:
         c, r, e = min(finest, key=lambda f: f[2].mean_abs_dz)
@@ -182,6 +183,37 @@ def verdicts(cases, reference=None) -> list[str]:
                          f"{t.max_error:.3f} (target ≤ {hydrostatic.TARGET:.2f}: "
                          f"{_met(t.max_error, hydrostatic.TARGET)})")
     return lines
+
+
+def _listed(errors: list[tuple[int, float]]) -> str:
+    return ", ".join(f"{v:.3f}" for _, v in errors) + " at " + ", ".join(f"a/{n}" for n, _ in errors)
+
+
+def _trend(values: list[float]) -> str:
+    return "" if len(values) < 2 else ", GROWS" if metrics.grows(values) else ", does not grow"
+
+
+def _front_verdict(c, judged) -> str:
+    """Which of the three ways (metrics.judge) the case's fronts meet, and the numbers of each."""
+    default = "the default solver " if c.solver == metrics.DEFAULT_SOLVER else ""
+    parts = []
+    if judged.converged is None:
+        parts.append("converged front: not judged (it needs the converged front and two resolutions)")
+    else:
+        parts.append(f"converged front: distance {_listed(judged.distances)}, "
+                     f"{'falls: met' if judged.converged else 'does not fall: missed'}")
+    release = judged.release
+    if release is not None:
+        values = [v for _, v in release.errors]
+        parts.append(f"release offset T0 = {release.offset:.2f} ({release.milliseconds:.1f} ms at "
+                     f"a = {c.fronts[0][0].a:g} m): {_listed(release.errors)} (≤ {metrics.RELEASE_TARGET:g} at "
+                     f"each: {_met(max(values), metrics.RELEASE_TARGET)}{_trend(values)})")
+    if judged.unshifted:
+        values = [v for _, v in judged.unshifted]
+        parts.append(f"unshifted: {_listed(judged.unshifted)} (≤ {metrics.FRONT_TARGET:.2f} at each: "
+                     f"{_met(max(values), metrics.FRONT_TARGET)}{_trend(values)})")
+    meets = f" ({', '.join(judged.meets)})" if judged.meets else ""
+    return f"front, {default}{c.name}: {len(judged.meets)} of the 3 ways met{meets}; " + "; ".join(parts)
 
 
 def _reference_error(reference) -> float:
@@ -226,17 +258,26 @@ def markdown(cases, command: str, plots: list[str], note: str = "", reference=No
         f"A column a = {a:g} m wide and 2a high at the back wall of a tank {dam_break.TANK_LENGTH:g}a "
         f"long, 2D, with the solver's derived defaults. mean |ΔZ| is over the experiment's {n_points} "
         f"points with T ≤ {metrics.FRONT_T_MAX} (both column widths). The simulated column is free at t = 0; "
-        "the experiment's release is not modelled. Beside the error a time shift s is fitted openly, which "
-        f"separates the front's timing from its shape: the s in [{metrics.SHIFTS[0]:g}, {metrics.SHIFTS[-1]:g}] "
-        "minimising mean |ΔZ| of Z_sim(T − s) against Z_exp(T) (s > 0: the simulation runs ahead by s). "
-        "Targets are judged unshifted. The front is the leading edge of the fluid connected to the column "
+        "the experiment's was held by a gate that took a finite time to clear. Each run's own time shift s "
+        f"is fitted beside the error, a diagnostic of its timing: the s in [{metrics.SHIFTS[0]:g}, "
+        f"{metrics.SHIFTS[-1]:g}] minimising mean |ΔZ| of Z_sim(T − s) against Z_exp(T) (s > 0: the "
+        "simulation runs ahead by s). What is judged, per case (the verdicts and the convergence table): "
+        "the distance from the converged front; the error at one release offset T0 common to all the "
+        f"case's resolutions, fitted in [{metrics.RELEASE_OFFSETS[0]:g}, {metrics.RELEASE_OFFSETS[-1]:g}]; and "
+        "the error unshifted. The front is the leading edge of the fluid connected to the column "
         f"(no gap wider than {measure.GAP_SPACINGS:g}Δx), plus Δx/2.", "",
         front_table(cases), "",
         "## Convergence", "",
         f"The same numbers by resolution, one row per solver and wall model. \"grows?\": whether mean |ΔZ| "
         f"rises by more than {metrics.REFINEMENT_TOLERANCE:g} (half a spacing at a/20) from one spacing to "
-        "the next finer. s is the fitted shift and the error at it; H the residual column height at "
-        "the back wall (/a; 2 at the start) at two times.", "",
+        "the next finer. Release T0: the one offset, common to the row's resolutions and within "
+        f"[{metrics.RELEASE_OFFSETS[0]:g}, {metrics.RELEASE_OFFSETS[-1]:g}], that minimises the worst of "
+        "their mean |ΔZ| of Z_sim(T − T0) against Z_exp(T), in T and in milliseconds at the experiment's "
+        f"scale; \"within {metrics.RELEASE_TARGET:g}?\": every resolution within it at T0 and not growing. "
+        "s is each run's own fitted shift and the error at it; H the residual column height at the back "
+        "wall (/a; 2 at the start) at two times. \"meets\": which of the three ways (the distance from "
+        f"the converged front falls; within {metrics.RELEASE_TARGET:g} at T0; within "
+        f"{metrics.FRONT_TARGET:.2f} unshifted, each not growing) the case meets.", "",
         convergence_table(cases, reference), "",
         *_reference_note(reference),
         *_lead(cases),
@@ -285,6 +326,7 @@ def results_json(cases, reference=None) -> str:
                 "front_speed": e and [{"window": w, "simulated": sim, "experiment": x} for w, sim, x in e.speeds],
                 "T": r.T.tolist(), "Z": r.Z.tolist(), "tau": r.tau.tolist(), "H": r.H.tolist(),
             } for r, e in c.fronts],
+            "front": _judgement_json(metrics.judge(c.fronts, reference, experiment.martin_moyce_front())),
             "scale": {"a": [s.small.a, s.large.a], "resolution": s.small.resolution,
                       **{k: _num(getattr(s, k)) for k in ("max_dz", "mean_dz", "max_dh", "mean_dh")}},
             "hydrostatic": {
@@ -300,6 +342,21 @@ def results_json(cases, reference=None) -> str:
             },
         })
     return json.dumps(out, indent=1)
+
+
+def _judgement_json(judged) -> dict:
+    """Which of the three ways (metrics.judge) the fronts meet (null: not judged), with the numbers."""
+    release = judged.release
+    return {
+        "meets": judged.meets,
+        "converged": {"met": judged.converged, "distances": dict(judged.distances)},
+        "release_offset": release and {
+            "met": release.met, "T0": release.offset, "milliseconds": release.milliseconds,
+            "bounds": [float(metrics.RELEASE_OFFSETS[0]), float(metrics.RELEASE_OFFSETS[-1])],
+            "target": metrics.RELEASE_TARGET, "mean_abs_dz": dict(release.errors)},
+        "unshifted": {"met": judged.unshifted_met, "target": metrics.FRONT_TARGET,
+                      "mean_abs_dz": dict(judged.unshifted)},
+    }
 
 
 def _num(x):
