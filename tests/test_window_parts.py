@@ -306,6 +306,40 @@ def test_the_scene_is_framed_beside_the_panel_and_in_the_whole_window_without_it
     np.testing.assert_allclose(columns(), whole, atol=1e-6)
 
 
+def test_after_the_panel_hides_the_fluid_is_drawn_against_its_walls(pointer_setup):
+    """H reframes the scene: the particles must move with the walls (the kernel that places the discs
+    once kept the framing it was first compiled with). Seen in the pixels: the fluid touching the
+    left wall and the floor is drawn against them, beside the panel and without it."""
+    from taichi_sph.render.ggui import BOX_COLOR, ParticleView
+    from taichi_sph.render.software import SoftwareRenderer
+
+    sim = pointer_setup[0]
+    view = ParticleView(sim, 640, 360)
+    renderer = SoftwareRenderer(sim, 640, 360, "speed", view=view)
+    wall = np.round(np.float32(BOX_COLOR) * 255).astype(int)
+
+    x = sim.state()["x"]
+    beside_wall = x[np.argmin(x[:, 0] + 1e-3 * np.abs(x[:, 1] - 0.1))]  # the lowest x, mid-height
+    on_floor = x[np.argmin(x[:, 1] + 1e-3 * np.abs(x[:, 0] - 0.5))]
+
+    def gaps():
+        """Pixels from the left wall's line to the fluid on the row through a particle beside it, and
+        from the floor's line up to the fluid in the column through a particle on it."""
+        image = renderer.render().astype(int)
+        is_wall = np.abs(image - wall).max(axis=2) <= 1
+        is_fluid = ~is_wall & (np.abs(image - image[0, 0]).max(axis=2) > 8)
+        row = int(360 - view.world_to_screen([beside_wall])[0][1] * 360)
+        col = int(view.world_to_screen([on_floor])[0][0] * 640)
+        return (np.nonzero(is_fluid[row])[0].min() - np.nonzero(is_wall[row])[0].min(),
+                np.nonzero(is_wall[:, col])[0].max() - np.nonzero(is_fluid[:, col])[0].max())
+
+    # The walls are drawn a disc radius out: a disc touching them leaves the gap its centre has.
+    nearest = np.array([beside_wall[0], on_floor[1]]) - view.lower
+    for right in (controls.PLACE[0] - 0.005, 1.0, controls.PLACE[0] - 0.005):
+        view.fit(0.0, right)
+        np.testing.assert_allclose(gaps(), nearest * view.scale, atol=1.5, err_msg=f"framed in 0-{right}")
+
+
 def test_w_asks_for_the_other_style_and_the_surface_is_drawn_by_the_software_renderer():
     from taichi_sph.gui.drawing import Chooser
     from taichi_sph.replay import apply_view

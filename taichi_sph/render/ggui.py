@@ -194,7 +194,9 @@ class ParticleView:
         return max(top, self.floor[field])
 
     @ti.kernel
-    def _fill(self, field: ti.template(), hi: ti.f32):
+    def _fill(self, field: ti.template(), hi: ti.f32, scale: ti.f32, offset: ti.types.vector(2, ti.f32)):
+        # The 2D framing comes in as arguments: a Python number read inside a kernel is compiled in
+        # as a constant, and the window reframes (H hides the panel) after the first compile.
         for i in range(self.particles.n[None]):
             c = ti.Vector(colormap.WATER[1])
             if ti.static(field == "density"):
@@ -205,7 +207,7 @@ class ParticleView:
                 c = colormap.water(self._value(i, field) / hi)
             self.color[i] = c
             if ti.static(self.dim == 2):
-                p = (self.particles.x[i] - ti.Vector(self.lower)) * self.scale + ti.Vector(self.offset)
+                p = (self.particles.x[i] - ti.Vector(self.lower)) * scale + offset
                 self.pos[i] = p / ti.Vector([self.width, self.height])
         if ti.static(self.dim == 2):
             # canvas.circles draws every slot: park the unused ones (emitter reserve) off screen.
@@ -217,7 +219,8 @@ class ParticleView:
         hi = 1.0
         if field != "none":
             hi = self.ranges[field].update(self.scale_top(field))
-        self._fill(field, hi)
+        scale, offset = (self.scale, self.offset) if self.dim == 2 else (0.0, (0.0, 0.0))
+        self._fill(field, hi, scale, offset)
 
     # --- drawing -------------------------------------------------------------------------------
     def draw(self, window, color_by: str | None = None):

@@ -59,6 +59,9 @@ class SoftwareRenderer:
         self.owner = ti.field(ti.i32, (height, width))
         # Per particle: pixel column, pixel row (down), view depth (3D; 2D: 1), radius in pixels.
         self.screen = ti.Vector.field(4, ti.f32, self.particles.capacity)
+        # 3D: the spheres' radius in metres, set every frame. A field, not view.radius read in the
+        # kernels: a Python number there is compiled in once, and the window's size slider changes it.
+        self.sphere_radius = ti.field(ti.f32, ())
         self.tiled = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)  # see _tiles
         self.tiles_x, self.tiles_y = -(-width // TILE), -(-height // TILE)
         self.tiles = self.tiles_x * self.tiles_y
@@ -95,6 +98,7 @@ class SoftwareRenderer:
                 self._solids_2d()
         else:
             mvp, far, focal = self._camera()
+            self.sphere_radius[None] = self.view.radius
             self._project(mvp, focal)
             self._tiles(far)
             if self.view.style == "surface":
@@ -282,7 +286,7 @@ class SoftwareRenderer:
                 i = bins[k]
                 s = self.screen[i]
                 # The particle's nearest depth: no pixel of it is nearer (2D: all are 0).
-                near = 0 if ti.static(self.dim == 2) else self._quantize(s[2] - self.view.radius, far)
+                near = 0 if ti.static(self.dim == 2) else self._quantize(s[2] - self.sphere_radius[None], far)
                 # The tile is covered by nearer particles (2D: by higher slots) everywhere: skip it.
                 hidden = near > farthest
                 if ti.static(self.dim == 2):
@@ -373,7 +377,7 @@ class SoftwareRenderer:
     def _project(self, mvp: ti.types.matrix(4, 4, ti.f32), focal: ti.f32):
         for i in range(self.particles.n[None]):
             s = self._to_screen(mvp, self.particles.x[i])
-            self.screen[i] = ti.Vector([s[0], s[1], s[2], self.view.radius * focal / ti.max(s[2], 1e-6)])
+            self.screen[i] = ti.Vector([s[0], s[1], s[2], self.sphere_radius[None] * focal / ti.max(s[2], 1e-6)])
 
     @ti.func
     def _sphere_depth(self, s, col, row):
@@ -383,7 +387,7 @@ class SoftwareRenderer:
         q = u * u + v * v
         d = -1.0
         if q <= 1.0 and s[2] > 0:
-            d = s[2] - self.view.radius * ti.sqrt(1.0 - q)
+            d = s[2] - self.sphere_radius[None] * ti.sqrt(1.0 - q)
         return d
 
     @ti.kernel
