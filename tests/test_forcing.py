@@ -125,3 +125,81 @@ def test_3d_force_acts_around_the_ray_through_the_cursor(probes):
     np.testing.assert_allclose(np.linalg.norm(a, axis=1), towards, rtol=1e-4)
     far_from_ray = camera + 1.5 * direction + 1.2 * RADIUS * side[0]
     assert np.all(probe([far_from_ray]) == 0.0)
+
+
+# --- a grab in a pool, through the window's pointer and the replay's frames ---------------------------
+POOL = 0.24  # a 1 × 1 m box, 1.0 × 0.24 m of water at spacing 0.01 (2,400 particles)
+LIFT = [0.5, 0.12], [0.5, 0.6]  # from inside the water to well above it
+ABOVE = 0.4
+
+
+class FlatView:
+    """A window whose canvas is the 1 × 1 m box itself: cursor (u, v) is the world point (u, v)."""
+
+    def screen_to_world(self, u, v):
+        return [u, v]
+
+
+class HandWindow:
+    """The left button held while the cursor goes where `path` says, frame by frame."""
+
+    def __init__(self):
+        self.cursor, self.down = LIFT[0], {"LMB"}
+
+    def get_cursor_pos(self):
+        return self.cursor
+
+    def is_pressed(self, *keys):
+        return any(k in self.down for k in keys)
+
+
+@pytest.fixture(scope="module", params=["muller03", "flip"])
+def pool(request):
+    from scenes import scene, simulation
+
+    return simulation(scene(2, [{"lower": [0.0, 0.0], "upper": [1.0, POOL]}], fluid__spacing=0.01,
+                            domain__upper=[1.0, 1.0], simulation__solver=request.param))
+
+
+def drag_and_hold(sim, through_pointer: bool) -> tuple[int, int]:
+    """A left drag straight up from inside the water in 0.074 s of simulated time (three times the
+    speed the force carries fluid at: a hand in a window running in slow motion), then held still
+    until t = 1 s. (particles in the inner half of the ring at the start, particles above ABOVE at
+    the end). through_pointer=False is the control: the cursor's path given to the force as it is."""
+    from taichi_sph.gui.controls import Panel
+    from taichi_sph.gui.pointer import Pointer
+    from taichi_sph.replay import apply_frame
+
+    sim.reset()
+    dt = sim.config["simulation"]["dt"]
+    steps = max(1, round(0.074 / 20 / dt))  # a drag of 20 frames, or of 0.074 s in steps of dt
+    frames = round(0.074 / (steps * dt))
+    pointer, window, panel = Pointer(sim, FlatView()), HandWindow(), Panel(400, 300)
+    panel.visible = False
+    start, end = np.array(LIFT[0]), np.array(LIFT[1])
+    x = sim.state()["x"]
+    inner = int((np.linalg.norm(x - start, axis=1) < 0.5 * pointer.radius).sum())
+    frame, previous = 0, start
+    while sim.time < 1.0:
+        window.cursor = tuple(start + (end - start) * min(frame / frames, 1.0))
+        mouse = pointer.update(window, panel, steps, dt, pressed=frame == 0)
+        if not through_pointer:  # the cursor moved straight, at the speed the velocity is capped to
+            velocity = np.array(window.cursor) - previous
+            velocity *= min(1.0, pointer.max_speed * steps * dt / max(np.linalg.norm(velocity), 1e-12))
+            mouse.update(origin=[list(previous), list(window.cursor)],
+                         velocity=list(velocity / (steps * dt)))
+            previous = np.array(window.cursor)
+        apply_frame(sim, {"steps": steps, "mouse": mouse})
+        frame += 1
+    return inner, int((sim.state()["x"][:, 1] > ABOVE).sum())
+
+
+def test_a_grab_lifts_the_water_under_its_inner_ring_whatever_the_solver(pool):
+    inner, lifted = drag_and_hold(pool, through_pointer=True)
+    assert inner > 80
+    # All that the inner half held comes up and stays (the outer half holds some more): measured
+    # 1.5 times it with either solver.
+    assert inner < lifted < 2.5 * inner, (inner, lifted)
+    # Control: a grab point that outruns the fluid leaves most of it behind.
+    inner, dropped = drag_and_hold(pool, through_pointer=False)
+    assert dropped < 0.5 * inner, (inner, dropped)

@@ -9,7 +9,7 @@ from conftest import skip_or_fail
 from scenes import scene, simulation
 from taichi_sph import cli, config
 from taichi_sph.gui import controls, pacing
-from taichi_sph.gui.pointer import Pointer
+from taichi_sph.gui.pointer import CHASE, Pointer
 from taichi_sph.replay import InputLog
 
 TANK = scene(2, [{"lower": [0.0, 0.0], "upper": [1.0, 0.2]}], fluid__spacing=0.02,
@@ -119,10 +119,14 @@ def test_mouse_drags_belong_to_what_they_started_on(pointer_setup):
     assert mouse["mode"] == 1
     np.testing.assert_allclose(mouse["origin"][1], view.screen_to_world(0.2, 0.2))
     assert pointer.outline() is not None
-    # A flick across the window carries fluid at most at the scene's free-fall speed.
+    # A flick across the window: the grab point follows at the speed the force carries fluid (a
+    # fraction of the scene's free-fall speed), so it trails the cursor, and the ring with it.
     window.cursor = (0.6, 0.6)
     mouse = pointer.update(window, panel, 10, dt)
-    assert np.linalg.norm(mouse["velocity"]) == pytest.approx(pointer.max_speed, rel=1e-6)
+    moved = np.subtract(mouse["origin"][1], mouse["origin"][0])
+    assert np.linalg.norm(moved) == pytest.approx(CHASE * pointer.max_speed * 10 * dt, rel=1e-5)
+    assert np.linalg.norm(mouse["velocity"]) <= CHASE * pointer.max_speed * (1 + 1e-6)
+    np.testing.assert_allclose(pointer.hover[0], mouse["origin"][1])
     # Paused (no steps), the mouse does nothing; the right button pushes.
     assert pointer.update(window, panel, 0, dt) is None
     window.down = {"RMB"}

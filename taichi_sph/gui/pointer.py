@@ -9,6 +9,10 @@ turns into a push.
 The force is described per frame in world coordinates (replay.py records exactly this): the centre at
 the start and the end of the frame (the solver interpolates it across the frame's steps), the
 cursor's velocity in simulated time, and the law's radius, strength and damping.
+
+The grab point chases the cursor at most at the speed the force carries fluid (the scene's free-fall
+speed, in simulated time). A hand moves in wall time; where the window runs in slow motion (a slow
+solver, few steps a frame) a cursor moved straight would outrun the fluid it holds and drop it.
 """
 import numpy as np
 import taichi as ti
@@ -21,6 +25,10 @@ RESIZE_FACTOR = 1.15  # per key press (Up / Down: radius; Shift + Up / Down: str
 # The cursor's velocity is averaged over this much simulated time: a mouse is sampled once a frame,
 # and a cursor that moves in one frame and rests in the next must not jerk the fluid to a stop.
 VELOCITY_TIME = 0.03  # s
+# The grab point moves at most this fraction of the speed the force carries fluid at: at the full
+# speed a pool's grab (tests/test_forcing.py) came up with 0.74-0.96 of its inner half, at half of it
+# with all of it.
+CHASE = 0.5
 
 
 class Pointer:
@@ -71,17 +79,19 @@ class Pointer:
                 self.orbit.orbit(du, dv)
         self.cursor = (u, v)
 
-        hidden = self.owner == "panel" or (panel.contains(u, v) and self.owner not in ("pull", "push"))
+        forcing = self.owner in ("pull", "push")
+        hidden = self.owner == "panel" or (panel.contains(u, v) and not forcing)
         centre = self._centre(u, v)
-        self.hover = None if hidden else centre
         mouse = None
-        if self.owner in ("pull", "push") and steps > 0:
-            start = self.previous if self.previous is not None else centre
-            mouse = self._force(start, centre, steps * dt)
-        if self.owner not in ("pull", "push"):
+        if not forcing:
             self.previous = self.velocity = None
         elif steps > 0:
-            self.previous = centre
+            start = self.previous if self.previous is not None else centre
+            end = self._chase(start, centre, steps * dt)
+            mouse = self._force(start, end, steps * dt)
+            self.previous = end
+        # While it holds fluid, the ring is drawn where the grab point is (it may trail the cursor).
+        self.hover = None if hidden else self.previous if forcing and self.previous is not None else centre
         return mouse
 
     def _claim(self, on_panel, left, right, middle, shift) -> str:
@@ -107,6 +117,20 @@ class Pointer:
             return origin
         direction = np.array(direction)
         return origin + max(float((self.centre_of_box - origin) @ direction), 0.0) * direction
+
+    def _chase(self, start, target, seconds: float):
+        """The centre moved from `start` towards `target` by at most CHASE × max_speed × seconds (at the grab
+        point; in 3D the ray is turned that fraction of the way)."""
+        distance = float(np.linalg.norm(self._grab_point(target) - self._grab_point(start)))
+        reach = CHASE * self.max_speed * seconds
+        if distance <= reach:
+            return target
+        f = reach / distance
+        origin = [a + f * (b - a) for a, b in zip(start[0], target[0])]
+        if start[1] is None:
+            return (origin, None)
+        direction = np.array(start[1]) + f * (np.array(target[1]) - np.array(start[1]))
+        return (origin, [float(a) for a in direction / np.linalg.norm(direction)])
 
     def _force(self, start, end, seconds: float) -> dict:
         velocity = (self._grab_point(end) - self._grab_point(start)) / seconds
