@@ -135,22 +135,50 @@ def test_mouse_drags_belong_to_what_they_started_on(pointer_setup):
 
 # --- steps per frame --------------------------------------------------------------------------------
 def run_pacer(pacer, step_seconds, draw_seconds, dt, frames=60):
-    for _ in range(frames):
+    """Frames that cost draw_seconds plus step_seconds a step; the steps of the next frame, and the
+    simulated seconds per wall second over the second half of them."""
+    simulated = wall = 0.0
+    for k in range(frames):
         steps = pacer.steps
         pacer.update(steps, steps * step_seconds, steps * step_seconds + draw_seconds, dt)
+        if k >= frames // 2:
+            simulated, wall = simulated + steps * dt, wall + steps * step_seconds + draw_seconds
+    pacer.rate = simulated / wall
     return pacer.steps
 
 
-def test_auto_steps_fill_the_frame_but_never_run_ahead_of_real_time():
+def test_auto_steps_keep_real_time_where_they_can_and_never_run_ahead_of_it():
     dt = 1e-3
-    # Fast machine: the fluid would run faster than real time; it is held to real time.
+    # Fast machine: real time, at the frame rate the drawing allows (above the target).
     fast = pacing.Pacer()
-    steps = run_pacer(fast, 1e-6, 1.0 / 60, dt)
-    assert steps <= np.ceil(fast.frame_seconds / dt) and fast.sim_rate == pytest.approx(1.0, rel=0.1)
-    # Slow machine, quick drawing: about the target frame rate, most of it spent stepping.
-    assert run_pacer(pacing.Pacer(), 2e-3, 0.01, dt) == pytest.approx((1 / pacing.TARGET_FPS - 0.01) / 2e-3, abs=2)
+    run_pacer(fast, 1e-6, 1.0 / 120, dt)
+    assert fast.rate == pytest.approx(1.0, rel=0.05) and fast.fps == pytest.approx(120, rel=0.05)
+    assert fast.shortfall(dt) is None
+    # A step longer than a frame (flip's at 60 FPS): one every other frame, still real time.
+    long_step = pacing.Pacer()
+    run_pacer(long_step, 1e-4, 1.0 / 120, 1.0 / 60)
+    assert long_step.rate == pytest.approx(1.0, rel=0.05)
+    # Stepping takes half of real time, drawing 12 ms: real time at 1/(2 × 12 ms) = 42 FPS, between
+    # the floor and the target; short of the target by the sum.
+    mid = pacing.Pacer()
+    run_pacer(mid, 0.5 * dt, 0.012, dt, frames=200)
+    assert mid.rate == pytest.approx(1.0, rel=0.05) and mid.fps == pytest.approx(1 / 0.024, rel=0.05)
+    assert mid.shortfall(dt) == "short 3.7 ms: step 8.3 + draw 12.0"
+    # Stepping slower than real time: slow motion, frames at the floor rate, most of them stepping.
+    slow = pacing.Pacer()
+    assert run_pacer(slow, 2e-3, 0.01, dt) == pytest.approx((1 / pacing.FLOOR_FPS - 0.01) / 2e-3, abs=2)
+    assert slow.rate == pytest.approx(slow.steps * dt / (slow.steps * 2e-3 + 0.01), rel=0.05)
+    assert slow.shortfall(dt) == "stepping short: 33.3 ms per 16.7 (2.0x)"
     # Drawing alone takes longer than a frame: as long stepping as drawing, so the fluid moves.
-    assert run_pacer(pacing.Pacer(), 2e-3, 0.2, dt) == pytest.approx(0.2 / 2e-3, abs=2)
+    drawing = pacing.Pacer()
+    assert run_pacer(drawing, 2e-3, 0.2, dt) == pytest.approx(0.2 / 2e-3, abs=2)
+    assert drawing.shortfall(dt) == "drawing short: 200.0 ms > 16.7"
+    # Paused, real time owes nothing: no burst of steps on resuming.
+    paused = pacing.Pacer()
+    run_pacer(paused, 1e-6, 1.0 / 120, dt)
+    for _ in range(30):
+        paused.update(0, 0.0, 1.0 / 120, dt, running=False)
+    assert paused.steps <= 1
     # Fixed: exactly what was asked, whatever the timings.
     assert run_pacer(pacing.Pacer(7), 1e-6, 0.2, dt) == 7
 

@@ -98,6 +98,7 @@ class App:
         if record:
             self.recorder.start(record, self.width, self.height)
         self.frames = self.last_steps = 0
+        self.last_seconds = (0.0, 0.0)  # the last frame's stepping and drawing
 
     # --- scenes --------------------------------------------------------------------------------
     def load(self, cfg):
@@ -143,7 +144,7 @@ class App:
             try:
                 while self.window.running and stop.signum is None and self.frame():
                     self.frames += 1
-                    self.timing.frame(self.last_steps, self.values["simulation.dt"])
+                    self.timing.frame(self.last_steps, self.values["simulation.dt"], *self.last_seconds)
                     if self.max_frames and self.frames >= self.max_frames:
                         break
             except Interrupted:
@@ -223,11 +224,11 @@ class App:
             self.panel.check_place(window.get_image_buffer_as_numpy())
         self.recorder.capture(window)
         window.show()
-        self.chooser.took(time.perf_counter() - drawn)
-
         now = time.perf_counter()
-        self.pacer.update(steps, step_seconds, now - self.last, dt)
-        self.last, self.last_steps = now, steps
+        self.chooser.took(now - drawn)
+
+        self.pacer.update(steps, step_seconds, now - self.last, dt, running=not self.paused)
+        self.last, self.last_steps, self.last_seconds = now, steps, (step_seconds, now - drawn)
         return True
 
     def _frame_scene(self):
@@ -258,8 +259,10 @@ class App:
         steps = self.last_steps
         rate = n * steps * pacer.fps
         pace = "paused" if self.paused else f"{pacer.sim_rate:.2g}x real time"
-        return [f"{pacer.fps:.1f} FPS   {n:,} particles",
-                f"t = {self.sim.time:.3f} s   {pace}",
-                f"{steps} steps/frame   {rate / 1e6:.2f} M particle-steps/s",
-                f"max |v| = {self.max_speed:.2f} m/s",
-                self.chooser.status()]
+        lines = [f"{pacer.fps:.1f} FPS   {n:,} particles",
+                 f"t = {self.sim.time:.3f} s   {pace}",
+                 f"{steps} steps/frame   {rate / 1e6:.2f} M particle-steps/s",
+                 f"max |v| = {self.max_speed:.2f} m/s",
+                 self.chooser.status()]
+        short = pacer.shortfall(self.values["simulation.dt"]) if pacer.auto and not self.paused else None
+        return lines + [short] if short else lines
