@@ -5,10 +5,11 @@
 
 For each config: advance N steps (so the fluid has spread and splashed), then draw the same state
 with every renderer (in 3D also the software renderer's surface style), R rounds interleaved (each
-round draws one frame with each renderer), and report the best and the median frame time. The
-reference is the software renderer as committed at REV (default `main`; or a file of another
-version), loaded into this same process: on a shared machine, only a comparison in one process,
-interleaved, sees the same load. The reference's frame is also compared pixel by pixel with the
+round draws one frame with each renderer), and report the best and the median frame time of a frame
+as the window takes it (the software renderer's drawn and copied into GGUI's canvas format, GGUI's
+offscreen drawn and read back). The reference is the software renderer as committed at REV (default
+`main`; or a file of another version), loaded into this same process: on a shared machine, only a
+comparison in one process, interleaved, sees the same load. The reference's frame is also compared pixel by pixel with the
 current one (max and mean absolute difference over the RGB channels, and the share of pixels that
 differ by more than 8 levels in any channel).
 """
@@ -49,13 +50,20 @@ def reference_renderer(rev: str):
     return module.SoftwareRenderer
 
 
-def timed(renderer):
+def timed(renderer) -> float:
+    """Seconds for a frame as the window takes it: the software renderer's drawn and copied into the
+    canvas's format (it draws the same state each time: the tiles the fluid leaves in a moving frame
+    are drawn once more there), GGUI's offscreen drawn and read back."""
     import taichi as ti
 
     t = time.perf_counter()
-    image = renderer.render()
+    if hasattr(renderer, "to_display"):
+        renderer.draw()
+        renderer.to_display()
+    else:
+        renderer.render()
     ti.sync()
-    return time.perf_counter() - t, image
+    return time.perf_counter() - t
 
 
 def compare(a: np.ndarray, b: np.ndarray) -> dict:
@@ -102,10 +110,12 @@ def main():
             except VulkanUnavailable as e:
                 print(f"note: no GGUI here ({e})", file=sys.stderr)
         times = {name: [] for name in renderers}
-        images = {name: timed(rd)[1] for name, rd in renderers.items()}  # compiles, first frames
+        for rd in renderers.values():  # compiles, first frames
+            timed(rd)
+        images = {name: rd.render() for name, rd in renderers.items()}
         for _ in range(args.reps):
             for name, rd in renderers.items():
-                times[name].append(timed(rd)[0])
+                times[name].append(timed(rd))
         ref = f"software@{args.reference}"
         case = {"config": path, "particles": sim.n, "dim": sim.dim, "size": [r["width"], r["height"]],
                 "renderers": {}}

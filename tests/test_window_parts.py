@@ -390,3 +390,26 @@ def test_w_asks_for_the_other_style_and_the_surface_is_drawn_by_the_software_ren
     view = type("View", (), {"dim": 3, "style": "particles"})()
     apply_view(view, {"style": "surface"}, 1.0)
     assert view.style == "surface"
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_a_frame_drawn_over_the_last_one_is_the_frame_drawn_afresh(dim):
+    """The software renderer redraws (and copies to the window) only the tiles that have particles
+    now or had them when last drawn, while the view stays: frame after frame, as the fluid moves
+    and the view is reframed or orbited, the picture shown is that of a new renderer."""
+    from taichi_sph.render.software import SoftwareRenderer
+
+    blocks = [{"lower": [0.0] * dim, "upper": [0.3, 0.5, 0.3][:dim]}]
+    raw = scene(dim, blocks, fluid__spacing=0.05 if dim == 3 else 0.02, domain__upper=[1.0, 0.8, 0.4][:dim])
+    raw["obstacle"] = [{"shape": "sphere", "center": [0.7, 0.2, 0.2][:dim], "radius": 0.08}]
+    sim = simulation(raw)
+    shown = SoftwareRenderer(sim, 320, 180, "none")
+    for frame in range(4):
+        sim.advance(15)  # the column collapses: particles leave tiles and enter others
+        if frame == 2:
+            shown.view.fit(0.0, 0.7) if dim == 2 else shown.view.orbit(30.0, 20.0)
+        shown.draw()
+        afresh = SoftwareRenderer(sim, 320, 180, "none", view=shown.view)
+        afresh.draw()
+        np.testing.assert_array_equal(shown.to_display(), afresh.to_display(),
+                                      err_msg=f"frame {frame}")

@@ -12,8 +12,11 @@ renderers give the same picture up to shading details:
 
 On a CPU the particles are binned to tiles of TILE×TILE pixels first (a count, a prefix sum and a
 scatter, with atomics per tile, not per pixel), then each tile is drawn by one thread, which owns its
-pixels: the depth test needs no atomics, and the tile's particles are taken nearest first, so hidden
-ones are turned away cheaply. Splatting every particle straight into the frame with per-pixel atomics
+pixels: the depth test needs no atomics, and in 3D the tile's particles are taken nearest first, so
+hidden ones are turned away cheaply (2D needs no order: the highest slot wins each pixel by its test,
+and a disc's pixels are kept to its chords). A tile with no particles, now or when last drawn, is
+left as it was, and not copied to the window again, while the view is the same: on the dam breaks
+three quarters of the frame. Splatting every particle straight into the frame with per-pixel atomics
 cost 2-3 times as much on a CPU; on a GPU that splatting is what is done (see _tiles). Both give the
 same picture: the nearest wins each pixel, then the highest slot, in whatever order they come.
 """
@@ -27,8 +30,10 @@ from ..scan import PrefixSum
 from .ggui import BACKGROUND, BOX_COLOR, ParticleView
 from .obstacle_mesh import COLOR as SOLID_COLOR
 
+OPAQUE = 0xFF000000  # the alpha byte of every pixel of the frame
 DEPTH_LEVELS = 1 << 30  # the depth buffer's resolution between the camera and the far plane
 EMPTY = 0x7FFFFFFF
+CHORD_SLACK = 0.01  # pixels: a disc's chord is widened by this before each pixel is tested
 TILE = 16  # pixels per side of a tile: a typical sphere (5-10 px across) falls into 1-4 of them
 AMBIENT, DIFFUSE, SPECULAR = 0.45, 0.65, 0.20
 
@@ -53,8 +58,10 @@ class SoftwareRenderer:
         self.particles = view.particles
         self.dim = view.dim
         self.width, self.height = width, height
-        # The frame, a pixel per u32 (r | g << 8 | b << 16): read back as bytes, with no conversion.
-        self.rgb = ti.field(ti.u32, (height, width))
+        # The frame, a pixel per u32 (r | g << 8 | b << 16 | opaque alpha << 24), laid out as GGUI's
+        # canvas takes it: (width, height), y up, so that showing it in the window is a straight copy.
+        # Drawn through _put / _store, which take (row down, column) like the buffers below.
+        self.rgb = ti.field(ti.u32, (width, height))
         self.depth = ti.field(ti.i32, (height, width))
         self.owner = ti.field(ti.i32, (height, width))
         # Per particle: pixel column, pixel row (down), view depth (3D; 2D: 1), radius in pixels.
@@ -62,12 +69,21 @@ class SoftwareRenderer:
         # 3D: the spheres' radius in metres, set every frame. A field, not view.radius read in the
         # kernels: a Python number there is compiled in once, and the window's size slider changes it.
         self.sphere_radius = ti.field(ti.f32, ())
+        self.packed = ti.field(ti.u32, self.particles.capacity)  # 2D: each disc's colour as _put stores it
         self.tiled = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)  # see _tiles
         self.tiles_x, self.tiles_y = -(-width // TILE), -(-height // TILE)
         self.tiles = self.tiles_x * self.tiles_y
         self.tile_start = ti.field(ti.i32, self.tiles + 1)  # counts, then (scanned) where each begins
         self.cursor = ti.field(ti.i32, self.tiles)
         self.scan = PrefixSum(self.tiles)
+        # Tiles without particles, now and when last drawn, hold the same pixels as then (background,
+        # walls, solids): they are not drawn again, nor copied to the display, while the view stays
+        # the same (`_signature`). -1: not drawn yet.
+        self.last_count = ti.field(ti.i32, self.tiles)
+        self.last_count.fill(-1)
+        self.changed = ti.field(ti.i32, self.tiles)  # drawn since the last to_display
+        self.changed.fill(1)
+        self.signature = None
         self.bins = ti.field(ti.i32, 4 * self.particles.capacity)  # particle slots, tile after tile
         self.edges = view.box.shape[0] // 2
         self.solids = view.obstacles  # the triangles GGUI draws
@@ -75,7 +91,7 @@ class SoftwareRenderer:
         if self.triangles:
             self.solid_depth = ti.field(ti.i32, (height, width))
             self.solid_owner = ti.field(ti.i32, (height, width))
-        self.display = None  # the frame as GGUI's canvas takes it (to_display), made when first asked for
+        self.display = None  # a copy of the frame for GGUI's canvas (to_display), made when first asked for
         self.surface = None  # 3D, render.style = "surface": its buffers, made when first drawn
 
     def close(self):
@@ -84,8 +100,8 @@ class SoftwareRenderer:
     def render(self) -> np.ndarray:
         """The current state as an (height, width, 3) uint8 image, top row first."""
         self.draw()
-        packed = self.rgb.to_numpy().astype("<u4", copy=False)
-        return np.ascontiguousarray(packed.view(np.uint8).reshape(self.height, self.width, 4)[:, :, :3])
+        packed = self.rgb.to_numpy().astype("<u4", copy=False).T[::-1]  # top row first
+        return np.ascontiguousarray(packed).view(np.uint8).reshape(self.height, self.width, 4)[:, :, :3]
 
     def draw(self, color_by: str | None = None):
         """Draw the current state into `rgb`, on the device (coloured by `color_by`, else the view's)."""
@@ -112,7 +128,10 @@ class SoftwareRenderer:
 
     def to_display(self) -> np.ndarray:
         """The frame drawn last as GGUI's canvas takes it: (width, height) RGBA8 pixels packed in u32,
-        y up. On the CPU the kernel writes straight into this host array."""
+        y up, a straight copy. On the CPU the kernel writes straight into this host array. (GGUI's
+        canvas takes a Taichi ndarray too, sparing a GPU the trip through the host, but Taichi 1.7.4's
+        path for one fails: its get_field_info calls a method gone from Ndarray, and with that worked
+        around, set_image crashed on the CPU backend.)"""
         if self.display is None:
             self.display = np.zeros((self.width, self.height), np.uint32)
         self._to_display(self.display)
@@ -120,8 +139,17 @@ class SoftwareRenderer:
 
     @ti.kernel
     def _to_display(self, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
-        for x, y in ti.ndrange(self.width, self.height):
-            out[x, y] = self.rgb[self.height - 1 - y, x] | ti.u32(0xFF000000)  # opaque
+        # On a CPU, the tiles drawn since the last copy (the others are as they were there too).
+        ti.loop_config(block_dim=1)
+        for t in range(self.tiles):
+            if self.changed[t] or ti.static(not self.tiled):
+                self.changed[t] = 0
+                ty, tx = t // self.tiles_x, t % self.tiles_x
+                y1 = self.height - ty * TILE
+                y0 = ti.max(y1 - TILE, 0)
+                for x in range(tx * TILE, ti.min(tx * TILE + TILE, self.width)):
+                    for y in range(y0, y1):
+                        out[x, y] = self.rgb[x, y]
 
     def _camera(self):
         """GGUI's own camera matrices (row vectors: clip = [x, 1] V P), as one column-vector matrix."""
@@ -139,7 +167,12 @@ class SoftwareRenderer:
     def _put(self, row, col, c):
         """Store colour c (components in [0, 1]) at a pixel, rounded as NumPy's clip(255 c + 0.5)."""
         b = ti.cast(ti.min(ti.max(c, 0.0) * 255.0 + 0.5, 255.0), ti.u32)
-        self.rgb[row, col] = b[0] | (b[1] << 8) | (b[2] << 16)
+        self._store(row, col, b[0] | (b[1] << 8) | (b[2] << 16) | ti.u32(OPAQUE))
+
+    @ti.func
+    def _store(self, row, col, packed):
+        """A packed pixel at (row counted down, column)."""
+        self.rgb[col, self.height - 1 - row] = packed
 
     # --- tiles ---------------------------------------------------------------------------------
     def _tiles(self, far: float):
@@ -153,7 +186,10 @@ class SoftwareRenderer:
             if total > self.bins.shape[0]:  # a close camera: big spheres cover many tiles
                 self.bins = ti.field(ti.i32, max(total, 2 * self.bins.shape[0]))
             self._bin_fill(self.bins)
-            self._draw_tiles(self.bins, far)
+            # The surface style is drawn whole, all of it after the tiles.
+            signature = self._signature()
+            self._draw_tiles(self.bins, far, signature != self.signature or self.view.style == "surface")
+            self.signature = signature
         else:
             self._splat_depth(far)
             self._splat_owner(far)
@@ -267,47 +303,73 @@ class SoftwareRenderer:
                 d = ti.max(d, self.depth[row, col])
         return d
 
+    def _signature(self):
+        """What the pixels of a tile without particles depend on: the style, and the 2D framing or
+        the 3D camera (walls and solids are drawn where they put them)."""
+        if self.dim == 2:
+            return (self.view.style, self.view.scale, tuple(self.view.offset))
+        cam = self.view.camera
+        return (self.view.style, tuple(np.ravel(cam.get_view_matrix()).tolist()),
+                tuple(np.ravel(cam.get_projection_matrix(self.width / self.height)).tolist()))
+
     @ti.kernel
-    def _draw_tiles(self, bins: ti.template(), far: ti.f32):
+    def _draw_tiles(self, bins: ti.template(), far: ti.f32, everything: ti.i32):
         # A tile's cost varies with its particles: hand them out one by one, not in even shares.
         ti.loop_config(block_dim=1)
         for t in range(self.tiles):
+            start, end = self.tile_start[t], self.tile_start[t + 1]
+            if not (everything or end > start or self.last_count[t] != 0):
+                continue  # no particles now or when last drawn: as it was
+            self.last_count[t] = end - start
+            self.changed[t] = 1
             ty, tx = t // self.tiles_x, t % self.tiles_x
             row0, col0 = ty * TILE, tx * TILE
             row1, col1 = ti.min(row0 + TILE, self.height), ti.min(col0 + TILE, self.width)
-            start, end = self.tile_start[t], self.tile_start[t + 1]
             for row in range(row0, row1):
                 for col in range(col0, col1):
-                    self.depth[row, col] = EMPTY
+                    if ti.static(self.dim == 3):  # 2D: the owner alone (every disc is at depth 0)
+                        self.depth[row, col] = EMPTY
                     self.owner[row, col] = -1
-            self._sort(bins, start, end)
+            if ti.static(self.dim == 3):  # 2D: in any order, the highest slot wins by its test
+                self._sort(bins, start, end)
             farthest = EMPTY
             for k in range(start, end):
                 i = bins[k]
                 s = self.screen[i]
                 # The particle's nearest depth: no pixel of it is nearer (2D: all are 0).
                 near = 0 if ti.static(self.dim == 2) else self._quantize(s[2] - self.sphere_radius[None], far)
-                # The tile is covered by nearer particles (2D: by higher slots) everywhere: skip it.
-                hidden = near > farthest
-                if ti.static(self.dim == 2):
-                    hidden = farthest == 0
+                # 3D: the tile is covered by nearer particles everywhere: skip it. (2D draws every
+                # disc: skipping the rest once a tile is covered cost more than it saved unsorted.)
+                hidden = False
+                if ti.static(self.dim == 3):
+                    hidden = near > farthest
                 if not hidden:
                     c_lo, c_hi, r_lo, r_hi = self._footprint(i)
-                    for row in range(ti.max(r_lo, row0), ti.min(r_hi + 1, row1)):
-                        # Only the row's chord of the disc, widened by a pixel for rounding, is tested.
+                    # Only the pixels whose centres the disc's chords reach, widened by CHORD_SLACK
+                    # for rounding, are tested (the test itself decides).
+                    top = ti.max(ti.cast(ti.ceil(s[1] - s[3] - 0.5 - CHORD_SLACK), ti.i32), ti.max(r_lo, row0))
+                    bottom = ti.min(ti.cast(ti.floor(s[1] + s[3] - 0.5 + CHORD_SLACK), ti.i32) + 1,
+                                    ti.min(r_hi + 1, row1))
+                    for row in range(top, bottom):
                         dy = (row + 0.5 - s[1]) / s[3]
                         half = s[3] * ti.sqrt(ti.max(1.0 - dy * dy, 0.0))
-                        first = ti.max(ti.cast(ti.floor(s[0] - half), ti.i32) - 1, ti.max(c_lo, col0))
-                        last = ti.min(ti.cast(ti.ceil(s[0] + half), ti.i32) + 1, ti.min(c_hi + 1, col1))
-                        for col in range(first, last if dy * dy <= 1.0 else first):
-                            best = self.depth[row, col]
-                            if near < best or (near == best and i > self.owner[row, col]):
-                                q = self._fragment(s, col, row, far)
-                                if q >= 0 and (q < best or (q == best and i > self.owner[row, col])):
-                                    self.depth[row, col] = q
+                        first = ti.max(ti.cast(ti.ceil(s[0] - half - 0.5 - CHORD_SLACK), ti.i32), ti.max(c_lo, col0))
+                        last = ti.min(ti.cast(ti.floor(s[0] + half - 0.5 + CHORD_SLACK), ti.i32) + 1,
+                                      ti.min(c_hi + 1, col1))
+                        for col in range(first, last):
+                            if ti.static(self.dim == 2):  # the highest slot wins
+                                if i > self.owner[row, col] and self._fragment(s, col, row, far) >= 0:
                                     self.owner[row, col] = i
-                if (k - start) % 16 == 15:
-                    farthest = self._farthest(row0, row1, col0, col1)
+                            else:
+                                best = self.depth[row, col]
+                                if near < best or (near == best and i > self.owner[row, col]):
+                                    q = self._fragment(s, col, row, far)
+                                    if q >= 0 and (q < best or (q == best and i > self.owner[row, col])):
+                                        self.depth[row, col] = q
+                                        self.owner[row, col] = i
+                if ti.static(self.dim == 3):
+                    if (k - start) % 16 == 15:
+                        farthest = self._farthest(row0, row1, col0, col1)
             # Coloured while the tile's pixels are in cache; an empty tile is only background.
             for row in range(row0, row1):
                 for col in range(col0, col1):
@@ -315,15 +377,18 @@ class SoftwareRenderer:
 
     @ti.kernel
     def _compose(self):
-        for row, col in self.rgb:
+        for row, col in self.owner:
             self._compose_pixel(row, col)
 
     @ti.func
     def _compose_pixel(self, row, col):
-        if self.owner[row, col] >= 0:
-            self._put(row, col, self._shade(row, col))
+        i = self.owner[row, col]
+        if i < 0:
+            self._store(row, col, ti.u32(BACKGROUND_PACKED))
+        elif ti.static(self.dim == 2):  # a disc is flat: its colour packed once (_project_2d)
+            self._store(row, col, self.packed[i])
         else:
-            self.rgb[row, col] = BACKGROUND_PACKED
+            self._put(row, col, self._shade(row, col))
 
     @ti.func
     def _shade(self, row, col):
@@ -346,6 +411,8 @@ class SoftwareRenderer:
             centre = self.view.pos[i] * ti.Vector([self.width, self.height])
             # Rows count down from the top; the depth is any positive number (nothing is behind the camera).
             self.screen[i] = ti.Vector([centre[0], self.height - centre[1], 1.0, radius_px])
+            b = ti.cast(ti.min(ti.max(self.view.color[i], 0.0) * 255.0 + 0.5, 255.0), ti.u32)
+            self.packed[i] = b[0] | (b[1] << 8) | (b[2] << 16) | ti.u32(OPAQUE)
 
     @ti.kernel
     def _lines_2d(self):
@@ -357,7 +424,7 @@ class SoftwareRenderer:
                 p = a + (b - a) * (s / steps)
                 col, row = ti.cast(ti.floor(p[0]), ti.i32), ti.cast(ti.floor(self.height - p[1]), ti.i32)
                 col, row = ti.min(ti.max(col, 0), self.width - 1), ti.min(ti.max(row, 0), self.height - 1)
-                if self.depth[row, col] == EMPTY:
+                if self.owner[row, col] < 0:  # behind the fluid
                     self._put(row, col, ti.Vector(BOX_COLOR))
 
     # --- 3D ------------------------------------------------------------------------------------
@@ -618,7 +685,7 @@ class SoftwareRenderer:
 
     @ti.kernel
     def _solid_compose(self, eye: ti.types.vector(3, ti.f32)):
-        for row, col in self.rgb:
+        for row, col in self.owner:
             t = self.solid_owner[row, col]
             if t >= 0 and self.solid_depth[row, col] < self.depth[row, col]:
                 v = [self.solids.vertices[3 * t + k] for k in ti.static(range(3))]
@@ -643,7 +710,7 @@ SURFACE_SPECULAR = 0.9
 def _packed(color) -> int:
     """A colour as `rgb` stores it (SoftwareRenderer._put, computed once on the host)."""
     b = np.clip(np.float32(color) * np.float32(255.0) + np.float32(0.5), 0, 255).astype(np.uint32)
-    return int(b[0] | b[1] << 8 | b[2] << 16)
+    return int(b[0] | b[1] << 8 | b[2] << 16 | OPAQUE)
 
 
 BACKGROUND_PACKED = _packed(BACKGROUND)
