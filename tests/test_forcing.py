@@ -141,7 +141,7 @@ class FlatView:
 
 
 class HandWindow:
-    """The left button held while the cursor goes where `path` says, frame by frame."""
+    """The left button held, the cursor where the test puts it each frame."""
 
     def __init__(self):
         self.cursor, self.down = LIFT[0], {"LMB"}
@@ -164,8 +164,9 @@ def pool(request):
 def drag_and_hold(sim, through_pointer: bool) -> tuple[int, int]:
     """A left drag straight up from inside the water in 0.074 s of simulated time (three times the
     speed the force carries fluid at: a hand in a window running in slow motion), then held still
-    until t = 1 s. (particles in the inner half of the ring at the start, particles above ABOVE at
-    the end). through_pointer=False is the control: the cursor's path given to the force as it is."""
+    until t = 1 s. Returns the particles in the inner half of the ring at the start and those above
+    ABOVE at the end. through_pointer=False is the control: the cursor's path given to the force as
+    it is (as before the grab point chased the cursor)."""
     from taichi_sph.gui.controls import Panel
     from taichi_sph.gui.pointer import Pointer
     from taichi_sph.replay import apply_frame
