@@ -164,10 +164,14 @@ class SoftwareRenderer:
         return ti.Matrix(mvp.astype(np.float32).tolist()), far, focal
 
     @ti.func
-    def _put(self, row, col, c):
-        """Store colour c (components in [0, 1]) at a pixel, rounded as NumPy's clip(255 c + 0.5)."""
+    def _pack(self, c):
+        """Colour c (components in [0, 1]) as a pixel, rounded as NumPy's clip(255 c + 0.5)."""
         b = ti.cast(ti.min(ti.max(c, 0.0) * 255.0 + 0.5, 255.0), ti.u32)
-        self._store(row, col, b[0] | (b[1] << 8) | (b[2] << 16) | ti.u32(OPAQUE))
+        return b[0] | (b[1] << 8) | (b[2] << 16) | ti.u32(OPAQUE)
+
+    @ti.func
+    def _put(self, row, col, c):
+        self._store(row, col, self._pack(c))
 
     @ti.func
     def _store(self, row, col, packed):
@@ -411,8 +415,7 @@ class SoftwareRenderer:
             centre = self.view.pos[i] * ti.Vector([self.width, self.height])
             # Rows count down from the top; the depth is any positive number (nothing is behind the camera).
             self.screen[i] = ti.Vector([centre[0], self.height - centre[1], 1.0, radius_px])
-            b = ti.cast(ti.min(ti.max(self.view.color[i], 0.0) * 255.0 + 0.5, 255.0), ti.u32)
-            self.packed[i] = b[0] | (b[1] << 8) | (b[2] << 16) | ti.u32(OPAQUE)
+            self.packed[i] = self._pack(self.view.color[i])
 
     @ti.kernel
     def _lines_2d(self):
