@@ -12,10 +12,12 @@ of the best of each.
 
 For each config: advance N steps (so the fluid has spread and splashed), then draw the same state
 with every renderer (and the software renderer's surface style), R rounds interleaved (each
-round draws one frame with each renderer), and report the best and the median frame time. The
-reference is the software renderer as committed at REV (default `main`; or a file of another
-version), loaded into this same process: on a shared machine, only a comparison in one process,
-interleaved, sees the same load. The reference's frame is also compared pixel by pixel with the
+round draws one frame with each renderer), and report the best and the median frame time of a frame
+as the window takes it (the software renderer's drawn and copied into GGUI's canvas format, GGUI's
+offscreen drawn and read back). The reference is the software renderer as committed at REV (default
+`main`; or a file of another version), loaded into this same process: on a shared machine, only a
+comparison in one process, interleaved, sees the same load. The reference's frame is also compared
+pixel by pixel with the
 current one (max and mean absolute difference over the RGB channels, and the share of pixels that
 differ by more than 8 levels in any channel). `CPU` is the median CPU time a frame took, all threads
 together: on a machine loaded by others, CPU / cores is nearer what a quiet machine's frame takes
@@ -64,14 +66,21 @@ def reference_renderer(rev: str):
 
 
 def timed(renderer):
-    """Wall seconds of one frame, its image, and the CPU seconds the process spent on it (all threads:
-    on a loaded machine, CPU seconds / cores bounds what the frame would take on a quiet one)."""
+    """Wall seconds for a frame as the window takes it (the software renderer's drawn and copied into
+    the canvas's format: it draws the same state each time, so the tiles the fluid leaves in a moving
+    frame are drawn once more there; GGUI's offscreen drawn and read back), and the CPU seconds the
+    process spent on it (all threads: on a loaded machine, CPU seconds / cores bounds what the frame
+    would take on a quiet one)."""
     import taichi as ti
 
     c, t = time.process_time(), time.perf_counter()
-    image = renderer.render()
+    if hasattr(renderer, "to_display"):
+        renderer.draw()
+        renderer.to_display()
+    else:
+        renderer.render()
     ti.sync()
-    return time.perf_counter() - t, image, time.process_time() - c
+    return time.perf_counter() - t, time.process_time() - c
 
 
 def compare(a: np.ndarray, b: np.ndarray) -> dict:
@@ -162,10 +171,12 @@ def main():
                 print(f"note: no GGUI here ({e})", file=sys.stderr)
         times = {name: [] for name in renderers}
         cpu = {name: [] for name in renderers}
-        images = {name: timed(rd)[1] for name, rd in renderers.items()}  # compiles, first frames
+        for rd in renderers.values():  # compiles, first frames
+            timed(rd)
+        images = {name: rd.render() for name, rd in renderers.items()}
         for _ in range(args.reps):
             for name, rd in renderers.items():
-                wall, _, used = timed(rd)
+                wall, used = timed(rd)
                 times[name].append(wall)
                 cpu[name].append(used)
         ref = f"software@{args.reference}"

@@ -9,7 +9,7 @@ from conftest import skip_or_fail
 from scenes import scene, simulation
 from taichi_sph import cli, config
 from taichi_sph.gui import controls, pacing
-from taichi_sph.gui.pointer import Pointer
+from taichi_sph.gui.pointer import CHASE, Pointer
 from taichi_sph.replay import InputLog
 
 TANK = scene(2, [{"lower": [0.0, 0.0], "upper": [1.0, 0.2]}], fluid__spacing=0.02,
@@ -119,10 +119,14 @@ def test_mouse_drags_belong_to_what_they_started_on(pointer_setup):
     assert mouse["mode"] == 1
     np.testing.assert_allclose(mouse["origin"][1], view.screen_to_world(0.2, 0.2))
     assert pointer.outline() is not None
-    # A flick across the window carries fluid at most at the scene's free-fall speed.
+    # A flick across the window: the grab point follows at the speed the force carries fluid (a
+    # fraction of the scene's free-fall speed), so it trails the cursor, and the ring with it.
     window.cursor = (0.6, 0.6)
     mouse = pointer.update(window, panel, 10, dt)
-    assert np.linalg.norm(mouse["velocity"]) == pytest.approx(pointer.max_speed, rel=1e-6)
+    moved = np.subtract(mouse["origin"][1], mouse["origin"][0])
+    assert np.linalg.norm(moved) == pytest.approx(CHASE * pointer.max_speed * 10 * dt, rel=1e-5)
+    assert np.linalg.norm(mouse["velocity"]) <= CHASE * pointer.max_speed * (1 + 1e-6)
+    np.testing.assert_allclose(pointer.hover[0], mouse["origin"][1])
     # Paused (no steps), the mouse does nothing; the right button pushes.
     assert pointer.update(window, panel, 0, dt) is None
     window.down = {"RMB"}
@@ -131,22 +135,50 @@ def test_mouse_drags_belong_to_what_they_started_on(pointer_setup):
 
 # --- steps per frame --------------------------------------------------------------------------------
 def run_pacer(pacer, step_seconds, draw_seconds, dt, frames=60):
-    for _ in range(frames):
+    """Frames that cost draw_seconds plus step_seconds a step; the steps of the next frame, and the
+    simulated seconds per wall second over the second half of them."""
+    simulated = wall = 0.0
+    for k in range(frames):
         steps = pacer.steps
         pacer.update(steps, steps * step_seconds, steps * step_seconds + draw_seconds, dt)
+        if k >= frames // 2:
+            simulated, wall = simulated + steps * dt, wall + steps * step_seconds + draw_seconds
+    pacer.rate = simulated / wall
     return pacer.steps
 
 
-def test_auto_steps_fill_the_frame_but_never_run_ahead_of_real_time():
+def test_auto_steps_keep_real_time_where_they_can_and_never_run_ahead_of_it():
     dt = 1e-3
-    # Fast machine: the fluid would run faster than real time; it is held to real time.
+    # Fast machine: real time, at the frame rate the drawing allows (above the target).
     fast = pacing.Pacer()
-    steps = run_pacer(fast, 1e-6, 1.0 / 60, dt)
-    assert steps <= np.ceil(fast.frame_seconds / dt) and fast.sim_rate == pytest.approx(1.0, rel=0.1)
-    # Slow machine, quick drawing: about the target frame rate, most of it spent stepping.
-    assert run_pacer(pacing.Pacer(), 2e-3, 0.01, dt) == pytest.approx((1 / pacing.TARGET_FPS - 0.01) / 2e-3, abs=2)
+    run_pacer(fast, 1e-6, 1.0 / 120, dt)
+    assert fast.rate == pytest.approx(1.0, rel=0.05) and fast.fps == pytest.approx(120, rel=0.05)
+    assert fast.shortfall(dt) is None
+    # A step longer than a frame (flip's at 60 FPS): one every other frame, still real time.
+    long_step = pacing.Pacer()
+    run_pacer(long_step, 1e-4, 1.0 / 120, 1.0 / 60)
+    assert long_step.rate == pytest.approx(1.0, rel=0.05)
+    # Stepping takes half of real time, drawing 12 ms: real time at 1/(2 × 12 ms) = 42 FPS, between
+    # the floor and the target; short of the target by the sum.
+    mid = pacing.Pacer()
+    run_pacer(mid, 0.5 * dt, 0.012, dt, frames=200)
+    assert mid.rate == pytest.approx(1.0, rel=0.05) and mid.fps == pytest.approx(1 / 0.024, rel=0.05)
+    assert mid.shortfall(dt) == "short 3.7 ms: step 8.3 + draw 12.0"
+    # Stepping slower than real time: slow motion, frames at the floor rate, most of them stepping.
+    slow = pacing.Pacer()
+    assert run_pacer(slow, 2e-3, 0.01, dt) == pytest.approx((1 / pacing.FLOOR_FPS - 0.01) / 2e-3, abs=2)
+    assert slow.rate == pytest.approx(slow.steps * dt / (slow.steps * 2e-3 + 0.01), rel=0.05)
+    assert slow.shortfall(dt) == "stepping short: 33.3 ms per 16.7 (2.0x)"
     # Drawing alone takes longer than a frame: as long stepping as drawing, so the fluid moves.
-    assert run_pacer(pacing.Pacer(), 2e-3, 0.2, dt) == pytest.approx(0.2 / 2e-3, abs=2)
+    drawing = pacing.Pacer()
+    assert run_pacer(drawing, 2e-3, 0.2, dt) == pytest.approx(0.2 / 2e-3, abs=2)
+    assert drawing.shortfall(dt) == "drawing short: 200.0 ms > 16.7"
+    # Paused, real time owes nothing: no burst of steps on resuming.
+    paused = pacing.Pacer()
+    run_pacer(paused, 1e-6, 1.0 / 120, dt)
+    for _ in range(30):
+        paused.update(0, 0.0, 1.0 / 120, dt, running=False)
+    assert paused.steps <= 1
     # Fixed: exactly what was asked, whatever the timings.
     assert run_pacer(pacing.Pacer(7), 1e-6, 0.2, dt) == 7
 
@@ -306,6 +338,40 @@ def test_the_scene_is_framed_beside_the_panel_and_in_the_whole_window_without_it
     np.testing.assert_allclose(columns(), whole, atol=1e-6)
 
 
+def test_after_the_panel_hides_the_fluid_is_drawn_against_its_walls(pointer_setup):
+    """H reframes the scene: the particles must move with the walls (the kernel that places the discs
+    once kept the framing it was first compiled with). Seen in the pixels: the fluid touching the
+    left wall and the floor is drawn against them, beside the panel and without it."""
+    from taichi_sph.render.ggui import BOX_COLOR, ParticleView
+    from taichi_sph.render.software import SoftwareRenderer
+
+    sim = pointer_setup[0]
+    view = ParticleView(sim, 640, 360)
+    renderer = SoftwareRenderer(sim, 640, 360, "speed", view=view)
+    wall = np.round(np.float32(BOX_COLOR) * 255).astype(int)
+
+    x = sim.state()["x"]
+    beside_wall = x[np.argmin(x[:, 0] + 1e-3 * np.abs(x[:, 1] - 0.1))]  # the lowest x, mid-height
+    on_floor = x[np.argmin(x[:, 1] + 1e-3 * np.abs(x[:, 0] - 0.5))]
+
+    def gaps():
+        """Pixels from the left wall's line to the fluid on the row through a particle beside it, and
+        from the floor's line up to the fluid in the column through a particle on it."""
+        image = renderer.render().astype(int)
+        is_wall = np.abs(image - wall).max(axis=2) <= 1
+        is_fluid = ~is_wall & (np.abs(image - image[0, 0]).max(axis=2) > 8)
+        row = int(360 - view.world_to_screen([beside_wall])[0][1] * 360)
+        col = int(view.world_to_screen([on_floor])[0][0] * 640)
+        return (np.nonzero(is_fluid[row])[0].min() - np.nonzero(is_wall[row])[0].min(),
+                np.nonzero(is_wall[:, col])[0].max() - np.nonzero(is_fluid[:, col])[0].max())
+
+    # The walls are drawn a disc radius out: a disc touching them leaves the gap its centre has.
+    nearest = np.array([beside_wall[0], on_floor[1]]) - view.lower
+    for right in (controls.PLACE[0] - 0.005, 1.0, controls.PLACE[0] - 0.005):
+        view.fit(0.0, right)
+        np.testing.assert_allclose(gaps(), nearest * view.scale, atol=1.5, err_msg=f"framed in 0-{right}")
+
+
 def test_w_asks_for_the_other_style_and_the_surface_is_drawn_by_the_software_renderer():
     from taichi_sph.gui.drawing import Chooser
     from taichi_sph.replay import apply_view
@@ -324,3 +390,26 @@ def test_w_asks_for_the_other_style_and_the_surface_is_drawn_by_the_software_ren
     view = type("View", (), {"dim": 3, "style": "particles"})()
     apply_view(view, {"style": "surface"}, 1.0)
     assert view.style == "surface"
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_a_frame_drawn_over_the_last_one_is_the_frame_drawn_afresh(dim):
+    """The software renderer redraws (and copies to the window) only the tiles that have particles
+    now or had them when last drawn, while the view stays: frame after frame, as the fluid moves
+    and the view is reframed or orbited, the picture shown is that of a new renderer."""
+    from taichi_sph.render.software import SoftwareRenderer
+
+    blocks = [{"lower": [0.0] * dim, "upper": [0.3, 0.5, 0.3][:dim]}]
+    raw = scene(dim, blocks, fluid__spacing=0.05 if dim == 3 else 0.02, domain__upper=[1.0, 0.8, 0.4][:dim])
+    raw["obstacle"] = [{"shape": "sphere", "center": [0.7, 0.2, 0.2][:dim], "radius": 0.08}]
+    sim = simulation(raw)
+    shown = SoftwareRenderer(sim, 320, 180, "none")
+    for frame in range(4):
+        sim.advance(15)  # the column collapses: particles leave tiles and enter others
+        if frame == 2:
+            shown.view.fit(0.0, 0.7) if dim == 2 else shown.view.orbit(30.0, 20.0)
+        shown.draw()
+        afresh = SoftwareRenderer(sim, 320, 180, "none", view=shown.view)
+        afresh.draw()
+        np.testing.assert_array_equal(shown.to_display(), afresh.to_display(),
+                                      err_msg=f"frame {frame}")

@@ -19,7 +19,7 @@ import taichi as ti
 
 from ..config.scales import reference_speed
 from .ggui import BACKGROUND, BOX_COLOR
-from .software import BACKGROUND_PACKED, FOAM, FOAM_SPEED  # foam: the 3D surface's thresholds and colour
+from .software import BACKGROUND_PACKED, FOAM, FOAM_SPEED, OPAQUE  # foam: the 3D surface's thresholds and colour
 
 CELL = 1.0  # the grid's cell, in particle spacings: at rest each node then holds about one particle
 MARGIN = 4  # nodes beyond the container on each side (the splat's and the filter's reach)
@@ -180,8 +180,8 @@ class Water2D:
         corners' values, read once. Each pixel belongs to the one cell that floor(grid coordinates)
         names, so no two threads write one pixel."""
         r = self.renderer
-        for row, col in r.rgb:
-            r.rgb[row, col] = BACKGROUND_PACKED
+        for I in ti.grouped(r.rgb):
+            r.rgb[I] = BACKGROUND_PACKED
         background = ti.Vector(BACKGROUND)
         for i, j in ti.ndrange(self.nodes[0] - 1, self.nodes[1] - 1):
             a00, a10, a01, a11 = self.attr[i, j], self.attr[i + 1, j], self.attr[i, j + 1], self.attr[i + 1, j + 1]
@@ -242,11 +242,11 @@ class Water2D:
                 cx, cy = p[0] + off_x, r.height - (p[1] + off_y)
                 c = self.view.color[i] * 0.6 + ti.Vector(FOAM) * 0.4
                 b = ti.cast(ti.min(ti.max(c, 0.0) * 255.0 + 0.5, 255.0), ti.u32)
-                packed = b[0] | (b[1] << 8) | (b[2] << 16)
+                packed = b[0] | (b[1] << 8) | (b[2] << 16) | ti.u32(OPAQUE)
                 reach = ti.cast(ti.ceil(rad), ti.i32)
                 c0, r0 = ti.cast(ti.floor(cx), ti.i32), ti.cast(ti.floor(cy), ti.i32)
                 for dr, dc in ti.ndrange((-reach, reach + 1), (-reach, reach + 1)):
                     row, col = r0 + dr, c0 + dc
                     ox, oy = col + 0.5 - cx, row + 0.5 - cy
                     if 0 <= row < r.height and 0 <= col < r.width and ox * ox + oy * oy <= rad * rad:
-                        ti.atomic_max(r.rgb[row, col], packed)
+                        ti.atomic_max(r.rgb[col, r.height - 1 - row], packed)  # rgb's layout: _store
