@@ -181,7 +181,7 @@ class Water2D:
         names, so no two threads write one pixel."""
         r = self.renderer
         for I in ti.grouped(r.rgb):
-            r.rgb[I] = BACKGROUND_PACKED
+            r.rgb[I] = ti.u32(BACKGROUND_PACKED)
         background = ti.Vector(BACKGROUND)
         for i, j in ti.ndrange(self.nodes[0] - 1, self.nodes[1] - 1):
             a00, a10, a01, a11 = self.attr[i, j], self.attr[i + 1, j], self.attr[i, j + 1], self.attr[i + 1, j + 1]
