@@ -91,8 +91,53 @@ def test_violent_splash_stays_in_the_box(dim, steps, solver):
     assert travelled > 0.3 * min(up), "the splash never happened"
 
 
-@pytest.mark.parametrize("dim,spacing,tank,settle", [(2, 0.01, 0.4, 2.0), (3, 0.0125, 0.2, 1.2)])
-def test_hydrostatic_pressure(dim, spacing, tank, settle):
+# The tank after `settle` seconds still rings: its pressure swings ±25% (2D) about the hydrostatic
+# one with a period of about 0.5 s, and its surface sloshes. One instant of that is one phase of
+# the swing, and which phase a run lands on moves from one CPU to another (6.2% on an AMD EPYC
+# against 3.5% on a Xeon). What does not move: each particle's pressure averaged over the second half
+# of the settling (every 5 ms), and its slope against height (a fit, so the sloshing surface is not
+# the depth's zero). Measured: the fitted κ·slope 2.1-2.6% above ρ0 g (2D, with and without
+# TI_FAST_MATH=0, and over 1.5-3 s), 2.6% (3D); layers within 4.2% of the fitted line.
+HYDROSTATIC_CASES = [(2, 0.01, 0.4, 2.0, 1.0), (3, 0.0125, 0.2, 1.2, 1.0),
+                     # The control: a weight 12% short (as a pressure force 12% too strong would
+                     # give) must fail the check.
+                     pytest.param(2, 0.01, 0.4, 2.0, 0.88, id="control-light-weight")]
+
+
+def settled_pressure(sim, settle):
+    """Each particle's pressure and height, averaged over the second half of `settle` seconds."""
+    dt = sim.config["simulation"]["dt"]
+    steps, every = int(settle / dt), max(1, int(0.005 / dt))
+    sim.advance(steps // 2)
+    p = y = 0.0
+    samples = 0
+    while sim.step_count < steps:
+        sim.advance(min(every, steps - sim.step_count))
+        state = sim.state()
+        p, y, samples = p + state["pressure"].astype(np.float64), y + state["x"][:, 1].astype(np.float64), samples + 1
+    return p / samples, y / samples
+
+
+def hydrostatic_errors(dim, spacing, h, p, y):
+    """κ·(−dp/dy)/(ρ0 g) − 1 of the interior's fitted line, and each layer's κ p/(ρ0 g d) − 1, d the
+    depth below the line's zero."""
+    g, rho0 = 9.81, 1000.0
+    depth = y.max() - y
+    interior = (depth > 2 * h) & (depth < depth.max() - 2 * h)  # away from surface and floor
+    kappa = pressure_gradient_factor(dim, spacing, h)
+    b, a = np.polyfit(y[interior], p[interior], 1)  # p = a + b y
+    slope_error = -kappa * b / (rho0 * g) - 1
+    d = -a / b - y
+    # Linear, layer by layer: single particles scatter by ~10% (SPH density noise), layers one h thick
+    # do not.
+    edges = np.arange(2 * h, depth.max() - 2 * h, h)
+    layers = [float(kappa * p[L].mean() / (rho0 * g * d[L].mean()) - 1)
+              for L in ((depth >= lo) & (depth < hi) for lo, hi in zip(edges[:-1], edges[1:]))]
+    return float(slope_error), layers
+
+
+@pytest.mark.parametrize("dim,spacing,tank,settle,weight", HYDROSTATIC_CASES)
+def test_hydrostatic_pressure(dim, spacing, tank, settle, weight):
     # A tank at rest: p must grow linearly with depth, with the slope the seed's method predicts.
     #
     # The seed's symmetric force −Σ V_j (p_i + p_j)/2 ∇W_ij is −½∇p in the continuum (the average
@@ -100,29 +145,17 @@ def test_hydrostatic_pressure(dim, spacing, tank, settle):
     # falls short by another 11% (2D) or 4% (3D). So at rest κ ∇p = ρ0 g with κ ≈ 0.44 (2D) / 0.48
     # (3D): the seed's p = k(ρ − ρ0) is about 2.2× the physical ρ0 g d. The test checks κ·p against
     # ρ0 g d within 6%: the settled particles are ~1% compressed and no longer on the ideal lattice
-    # on which κ is computed (measured: 3.5% in 2D, 0.5% in 3D).
+    # on which κ is computed (measured above).
     h = 2 * spacing
     up = [tank, 1.5 * tank, tank][:dim]
     box = {"lower": [0.0] * dim, "upper": [tank] * dim}
     # Ten times the default viscosity damps the sloshing so the tank settles within a second or two.
     sim = simulation(scene(dim, [box], fluid__spacing=spacing, domain__upper=up))
     sim.solver.set("fluid.viscosity", 10 * sim.config["fluid"]["viscosity"])
-    steps = int(settle / sim.config["simulation"]["dt"])
-    sim.advance(steps)
-    stats = sim.check()
-    g, rho0 = 9.81, 1000.0
-    assert stats["max_speed"] < 0.05 * math.sqrt(g * tank), "the tank has not settled"
-    state = sim.state()
-    y, p = state["x"][:, 1], state["pressure"]
-    depth = y.max() - y
-    interior = (depth > 2 * h) & (depth < depth.max() - 2 * h)  # away from surface and floor
-    kappa = pressure_gradient_factor(dim, spacing, h)
-    slope = float(np.sum(depth[interior] * p[interior]) / np.sum(depth[interior] ** 2))  # p = s·d
-    assert kappa * slope == pytest.approx(rho0 * g, rel=0.06)
-    # Linear, layer by layer (measured: every layer within 4%): single particles scatter by ~10%
-    # (SPH density noise), layers one h thick do not.
-    edges = np.arange(2 * h, depth.max() - 2 * h, h)
-    for lo, hi in zip(edges[:-1], edges[1:]):
-        layer = (depth >= lo) & (depth < hi)
-        mean_depth, mean_p = depth[layer].mean(), p[layer].mean()
-        assert kappa * mean_p == pytest.approx(rho0 * g * mean_depth, rel=0.06), (lo, hi)
+    if weight != 1.0:
+        sim.solver.set("simulation.gravity", [0.0, -9.81 * weight, 0.0][:dim])
+    p, y = settled_pressure(sim, settle)
+    assert sim.check()["max_speed"] < 0.05 * math.sqrt(9.81 * tank), "the tank has not settled"
+    slope_error, layers = hydrostatic_errors(dim, spacing, h, p, y)
+    holds = abs(slope_error) < 0.06 and all(abs(e) < 0.06 for e in layers)
+    assert holds == (weight == 1.0), (slope_error, layers)
