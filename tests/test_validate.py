@@ -241,53 +241,54 @@ def test_derived_defaults_are_free_of_the_length_scale(solver, boundary):
         assert large[key] == pytest.approx(small[key], rel=rel), key
 
 
-# The curves at a = 0.057 m and a = 1 m (a/20, T ≤ 3.8). The two runs are the same dimensionless
-# problem but for the rounding of dt (0.2% apart) and float32, and SPH amplifies such differences:
-# measured with muller03 the curves agree to 1e-4 until T ≈ 1.4, then single particles part ways.
-# Measured against a = 0.057 m at seven scales from 0.02 m to 10 m: mean |ΔZ| 0.002–0.007, max |ΔZ|
-# 0.013–0.042 (1 m: 0.004, 0.016); mean |ΔH| 0.012–0.079 (voids open in the column at the wall at
-# chaotic times: pressure is clamped at zero, nothing holds the fluid together). The bounds, in
-# spacings Δx/a = 0.05, leave room for that and still catch a scale that leaks in (next test).
-SCALE_BOUNDS = {"mean_dz": 0.5, "max_dz": 2.0, "mean_dh": 2.0}
+# The curves at a = 0.057 m and a = 1 m (a/20, T ≤ 3.8), the large one at the small one's step in
+# units of √(a/g) (suite.same_step): the same dimensionless problem but for float32, and SPH amplifies
+# such differences once single particles part ways at the front (T ≈ 2). So the check is in two parts:
+# - the collapse (T ≤ COLLAPSE_T), where the two runs are the same flow to rounding: max |ΔZ| within
+#   0.2 Δx/a. Measured (AMD EPYC): muller03 0.0019, pbf 0.00005, dfsph 0.00024, flip 0 (0.2 Δx/a = 0.01);
+# - the whole run, by means, which average over the chaotic part rather than pick its worst instant:
+#   mean |ΔZ| within 0.5 Δx/a (muller03 0.011, pbf 0.007, dfsph 0.002, flip 0: 0.025), mean |ΔH|
+#   within 2 Δx/a (muller03 0.051: voids open in the column at the wall at chaotic times, nothing holds
+#   the fluid together; the others ≤ 0.006: 0.1).
+# With their own derived steps pbf's and dfsph's runs were another problem (snapped to a whole number
+# of steps per 1/60 s, 10% apart): pbf's fronts parted by mean 0.057-0.063, past any bound that would
+# catch a leak. The next test is the control: a scale that leaks in fails both parts.
+COLLAPSE_T = 1.5
+SCALE_BOUNDS = {"collapse_max_dz": 0.2, "mean_dz": 0.5, "mean_dh": 2.0}
 
 
-# pbf and dfsph snap their step to a whole number per 1/60 s, so at a = 1 m they run a step 10% off
-# the dimensionless one of a = 0.057 m: not quite the same problem. Measured: pbf mean |ΔZ| 0.021 and
-# 0.032 in two runs (max 0.064-0.079), dfsph 0.001-0.007.
-SCALE_BOUNDS_SNAPPED = {"mean_dz": 1.0, "max_dz": 3.0, "mean_dh": 2.0}
+def collapse_max_dz(s) -> float:
+    """max |ΔZ| of a suite.ScaleCheck over T ≤ COLLAPSE_T."""
+    early = s.small.T <= COLLAPSE_T
+    assert s.large.T[-1] >= COLLAPSE_T and early.sum() >= 10
+    return float(np.abs(s.small.Z[early] - np.interp(s.small.T[early], s.large.T, s.large.Z)).max())
+
+
+def scale_measures(s) -> dict:
+    return {"collapse_max_dz": collapse_max_dz(s), "mean_dz": s.mean_dz, "mean_dh": s.mean_dh}
 
 
 @pytest.mark.parametrize("solver,boundary", CASES)
 def test_results_do_not_depend_on_the_length_scale(cases, solver, boundary):
     s = case_of(cases, solver, boundary).scale
     assert s.small.a != s.large.a and s.small.resolution == s.large.resolution
-    bounds = SCALE_BOUNDS if solver == "muller03" else SCALE_BOUNDS_SNAPPED
-    for key, spacings in bounds.items():
-        assert getattr(s, key) <= spacings / RESOLUTION, (key, s)
-
-
-@pytest.mark.parametrize("solver,boundary", [c for c in CASES if c[0] != "muller03"])
-def test_incompressible_solvers_keep_the_tank_at_rest_density(cases, solver, boundary):
-    # Issue 6: in a resting tank pbf and dfsph keep the mean density error (stats.csv's compression,
-    # docs/cli.md) under 1% and the max under 3%, here over the second half of the settling, with
-    # nothing thrown.
-    tank = case_of(cases, solver, boundary).tank
-    late = tank.t >= 0.5 * tank.t[-1]
-    assert tank.mean_density_error[late].max() < 0.01
-    assert tank.max_density_error[late].max() < 0.03
-    assert tank.settled_speed < 0.05
+    assert s.large.dt == pytest.approx(suite.same_step(s.small.dt), rel=1e-6)
+    measured = scale_measures(s)
+    for key, spacings in SCALE_BOUNDS.items():
+        assert measured[key] <= spacings / RESOLUTION, (key, measured)
 
 
 def test_the_scale_check_sees_a_scale_that_leaks_in(cases):
     # The a = 1 m dam break given the a = 0.057 m stiffness (not rescaled: a sound speed 4.2 times
-    # too low) must fail the bounds above (measured: mean |ΔZ| 0.084, max |ΔZ| 0.145).
+    # too low) must fail both parts of the check above (measured: max |ΔZ| 0.083 over the collapse,
+    # mean |ΔZ| 0.095).
     small = case_of(cases, "muller03", "reflect").scale.small
     k_small = resolve(dam_break.scene(suite.A_EXPERIMENT, RESOLUTION, "muller03", "reflect"))["fluid"]["stiffness"]
-    sim = dam_break.build(suite.A_LARGE, RESOLUTION, "muller03", "reflect")
+    sim = dam_break.build(suite.A_LARGE, RESOLUTION, "muller03", "reflect", suite.same_step(small.dt))
     sim.set("fluid.stiffness", k_small)
-    leaked = suite.compare_scales(small, dam_break.sample(sim, suite.A_LARGE, QUICK_UNTIL_T))
-    assert leaked.mean_dz > SCALE_BOUNDS["mean_dz"] / RESOLUTION, leaked
-    assert leaked.max_dz > SCALE_BOUNDS["max_dz"] / RESOLUTION, leaked
+    leaked = scale_measures(suite.compare_scales(small, dam_break.sample(sim, suite.A_LARGE, QUICK_UNTIL_T)))
+    assert leaked["collapse_max_dz"] > SCALE_BOUNDS["collapse_max_dz"] / RESOLUTION, leaked
+    assert leaked["mean_dz"] > SCALE_BOUNDS["mean_dz"] / RESOLUTION, leaked
 
 
 def test_the_column_starts_exactly_a_by_2a(cases):

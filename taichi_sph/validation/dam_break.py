@@ -34,10 +34,11 @@ def walls(solver: str, boundary: str) -> dict:
     return section
 
 
-def scene(a: float, resolution: int, solver: str, boundary: str) -> dict:
-    """The raw config: a the column width in metres, resolution = a/Δx."""
+def scene(a: float, resolution: int, solver: str, boundary: str, dt: float | None = None) -> dict:
+    """The raw config: a the column width in metres, resolution = a/Δx; dt the step, or None for the
+    solver's derived one."""
     return {
-        "simulation": {"dim": 2, "solver": solver},
+        "simulation": {"dim": 2, "solver": solver, **({"dt": dt} if dt else {})},
         "fluid": {"spacing": a / resolution},
         "domain": {"lower": [0.0, 0.0], "upper": [TANK_LENGTH * a, TANK_HEIGHT * a]},
         "boundary": walls(solver, boundary),
@@ -45,10 +46,10 @@ def scene(a: float, resolution: int, solver: str, boundary: str) -> dict:
     }
 
 
-def build(a: float, resolution: int, solver: str, boundary: str):
+def build(a: float, resolution: int, solver: str, boundary: str, dt: float | None = None):
     from ..simulation import Simulation
 
-    raw = scene(a, resolution, solver, boundary)
+    raw = scene(a, resolution, solver, boundary, dt)
     return Simulation(resolve(raw, source=f"<dam break: {solver}, {boundary}, a = {a} m, a/{resolution}>"))
 
 
@@ -109,9 +110,10 @@ def sample(sim, a: float, until_T: float) -> DamBreakRun:
     return run
 
 
-def run(a: float, resolution: int, solver: str, boundary: str, until_T: float) -> DamBreakRun:
+def run(a: float, resolution: int, solver: str, boundary: str, until_T: float,
+        dt: float | None = None) -> DamBreakRun:
     start = time.perf_counter()
-    sim = build(a, resolution, solver, boundary)
+    sim = build(a, resolution, solver, boundary, dt)
     result = sample(sim, a, until_T)
     result.wall_seconds = time.perf_counter() - start  # the kernels' compilation included
     return result

@@ -36,6 +36,14 @@ class ScaleCheck:
     mean_dh: float = math.nan
 
 
+def same_step(dt_small: float) -> float:
+    """The step at a = A_LARGE that is dt_small at A_EXPERIMENT in units of √(a/g): the same
+    dimensionless problem. (The derived steps of pbf and dfsph are snapped to a whole number per
+    1/60 s, 10% apart in those units at the two scales: a different problem, whose fronts part by
+    0.06a by T = 3.8, against 0.006a with this step.)"""
+    return dt_small * math.sqrt(A_LARGE / A_EXPERIMENT)
+
+
 def compare_scales(small, large) -> ScaleCheck:
     if small.diverged or large.diverged:
         return ScaleCheck(small, large)
@@ -91,7 +99,7 @@ def run_case(solver: str, boundary: str, resolutions=RESOLUTIONS, until_T: float
             f"{run.wall_seconds:.1f} s" + (f", mean |ΔZ| = {errors.mean_abs_dz:.3f}" if errors else
                                            f", {run.diverged or 'too short'}"))
     small = case.fronts[0][0]
-    large = dam_break.run(A_LARGE, small.resolution, solver, boundary, until_T)
+    large = dam_break.run(A_LARGE, small.resolution, solver, boundary, until_T, dt=same_step(small.dt))
     case.scale = compare_scales(small, large)
     log(f"  scale check {case.name}, a/{small.resolution}: a = {A_EXPERIMENT} m vs {A_LARGE} m, "
         f"max |ΔZ| = {case.scale.max_dz:.4f}, mean |ΔH| = {case.scale.mean_dh:.4f}, "
