@@ -10,7 +10,7 @@ from taichi_sph.config import resolve
 from taichi_sph.kernels import SmoothingKernels
 from taichi_sph.lattice import poly6_host
 
-from scenes import scene, simulation
+from scenes import scene, settled_pressure, simulation
 
 SPACING = 0.01
 SOLVERS = ("muller03", "pbf", "dfsph")
@@ -156,21 +156,20 @@ def test_muller03_pressure_is_linear_in_depth_down_to_the_floor(method):
     # The seed's method's pressure is not physical (its force is −κ∇p, see
     # test_physics.test_hydrostatic_pressure), so what it predicts is checked: p grows linearly
     # with depth, with one slope, from below the surface down to the floor. Fitted in the bulk, the
-    # slope must predict the layer on the floor within 6% too. Reflecting walls fail that (their
-    # floor row carries half: it is pinned to the wall, with half a neighbourhood).
+    # line must predict the layer on the floor within 6% too. Reflecting walls fail that (their
+    # floor row carries half: it is pinned to the wall, with half a neighbourhood). The tank still
+    # rings after 2 s (±25% in pressure, scenes.settled_pressure): one instant read the floor row
+    # 4.6% off the line, the second second's average 2.5% (reflect: −55%).
     spacing, depth = 0.01, 0.3
     h = 2 * spacing
     raw = scene(2, [{"lower": [0.0, 0.0], "upper": [depth, depth]}], fluid__spacing=spacing,
                 domain__upper=[depth, 1.5 * depth], boundary__method=method)
     sim = simulation(raw)
     sim.solver.set("fluid.viscosity", 10 * sim.config["fluid"]["viscosity"])
-    sim.advance(int(2.0 / sim.config["simulation"]["dt"]))
+    p, y = settled_pressure(sim, 2.0)
     assert sim.check()["max_speed"] < 0.05 * math.sqrt(9.81 * depth), "the tank has not settled"
-    state = sim.state()
-    y, p = state["x"][:, 1], state["pressure"]
-    d = y.max() + 0.5 * spacing - y
-    bulk = (d > 2 * h) & (y > 2 * h)
-    slope = float(np.sum(d[bulk] * p[bulk]) / np.sum(d[bulk] ** 2))  # p = slope · d
+    bulk = (y.max() - y > 2 * h) & (y > 2 * h)
+    b, a = np.polyfit(y[bulk], p[bulk], 1)  # p = a + b y
     floor_row = y < spacing
-    on_the_line = p[floor_row].mean() == pytest.approx(slope * d[floor_row].mean(), rel=0.06)
-    assert on_the_line == (method == "particles"), (p[floor_row].mean(), slope * d[floor_row].mean())
+    on_the_line = p[floor_row].mean() == pytest.approx(a + b * y[floor_row].mean(), rel=0.06)
+    assert on_the_line == (method == "particles"), (p[floor_row].mean(), a + b * y[floor_row].mean())

@@ -7,7 +7,7 @@ import pytest
 from taichi_sph.config import resolve
 from taichi_sph.lattice import pressure_gradient_factor
 
-from scenes import scene, simulation
+from scenes import scene, settled_pressure, simulation
 
 SOLVERS = ("muller03", "pbf", "dfsph")
 # How much of the impulse the particles exchanged may be left over in the total momentum. muller03 and
@@ -102,20 +102,6 @@ HYDROSTATIC_CASES = [(2, 0.01, 0.4, 2.0, 1.0), (3, 0.0125, 0.2, 1.2, 1.0),
                      # The control: a weight 12% short (as a pressure force 12% too strong would
                      # give) must fail the check.
                      pytest.param(2, 0.01, 0.4, 2.0, 0.88, id="control-light-weight")]
-
-
-def settled_pressure(sim, settle):
-    """Each particle's pressure and height, averaged over the second half of `settle` seconds."""
-    dt = sim.config["simulation"]["dt"]
-    steps, every = int(settle / dt), max(1, int(0.005 / dt))
-    sim.advance(steps // 2)
-    p = y = 0.0
-    samples = 0
-    while sim.step_count < steps:
-        sim.advance(min(every, steps - sim.step_count))
-        state = sim.state()
-        p, y, samples = p + state["pressure"].astype(np.float64), y + state["x"][:, 1].astype(np.float64), samples + 1
-    return p / samples, y / samples
 
 
 def hydrostatic_errors(dim, spacing, h, p, y):
