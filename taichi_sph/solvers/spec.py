@@ -23,4 +23,5 @@ class SolverSpec:
 
     def solver_class(self):
         """The Taichi solver (importing it starts Taichi)."""
-        return getattr(importlib.import_module(f"taichi_sph.solvers.{self.name}"), self.cls)
+        # Relative: a copy of the package under another name (benchmarks/ab.py) imports its own.
+        return getattr(importlib.import_module(f".{self.name}", __package__), self.cls)
