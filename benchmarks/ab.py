@@ -34,7 +34,7 @@ def package_of(checkout: str, dest: str) -> None:
         shutil.copytree(os.path.join(checkout, "taichi_sph"), dest)
 
 
-# Until fc8a64f solvers/spec.py imported each solver class by the absolute name taichi_sph.solvers.X,
+# Until 35c183e (issue 22) solvers/spec.py imported each solver class by the absolute name taichi_sph.solvers.X,
 # so every copy ran the installed package's solvers: comparisons of revisions from d414e8a on timed one
 # solver code on two grids. A copy's import is made its own.
 _ABSOLUTE = 'importlib.import_module(f"taichi_sph.solvers.{self.name}")'
