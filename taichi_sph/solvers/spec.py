@@ -23,5 +23,5 @@ class SolverSpec:
 
     def solver_class(self):
         """The Taichi solver (importing it starts Taichi)."""
-        # Relative: benchmarks/ab.py loads two copies of the package side by side, each its own solvers.
+        # Relative: a copy of the package under another name (benchmarks/ab.py) imports its own.
         return getattr(importlib.import_module(f".{self.name}", __package__), self.cls)
