@@ -637,6 +637,7 @@ def test_the_window_loop_stops_on_a_signal_and_signals_in_its_shutdown_change_no
     app = App.__new__(App)  # the loop alone: no window, no Vulkan
     app.window = SimpleNamespace(running=True)
     app.frames = app.last_steps = 0
+    app.last_seconds = (0.0, 0.0)
     app.max_frames, app.diverged, app.input_log = None, False, None
     app.values = {"simulation.dt": 1e-3}
     app.timing = SimpleNamespace(frame=lambda *a: None, summary=lambda n: "timing")

@@ -342,8 +342,8 @@ def test_after_the_panel_hides_the_fluid_is_drawn_against_its_walls(pointer_setu
     """H reframes the scene: the particles must move with the walls (the kernel that places the discs
     once kept the framing it was first compiled with). Seen in the pixels: the fluid touching the
     left wall and the floor is drawn against them, beside the panel and without it."""
-    from taichi_sph.render.ggui import BOX_COLOR, ParticleView
-    from taichi_sph.render.software import SoftwareRenderer
+    from taichi_sph.rendering.ggui import BOX_COLOR, ParticleView
+    from taichi_sph.rendering.software import SoftwareRenderer
 
     sim = pointer_setup[0]
     view = ParticleView(sim, 640, 360)
@@ -397,7 +397,7 @@ def test_a_frame_drawn_over_the_last_one_is_the_frame_drawn_afresh(dim):
     """The software renderer redraws (and copies to the window) only the tiles that have particles
     now or had them when last drawn, while the view stays: frame after frame, as the fluid moves
     and the view is reframed or orbited, the picture shown is that of a new renderer."""
-    from taichi_sph.render.software import SoftwareRenderer
+    from taichi_sph.rendering.software import SoftwareRenderer
 
     blocks = [{"lower": [0.0] * dim, "upper": [0.3, 0.5, 0.3][:dim]}]
     raw = scene(dim, blocks, fluid__spacing=0.05 if dim == 3 else 0.02, domain__upper=[1.0, 0.8, 0.4][:dim])

@@ -53,10 +53,15 @@ def weight_depth(x: np.ndarray, spacing: float, width: float) -> np.ndarray:
     the particles above it, each Δx² of fluid, over the floor's width (a particle carries half its own
     cell). At rest the pressure at a height holds up exactly the fluid above it, p = ρ0 g × this,
     whatever the arrangement near the surface (a top row sunk a fraction of Δx into the next, or a
-    column compressed by the solver's tolerance, moves the surface, not this weight)."""
-    above = np.empty(len(x))
-    above[np.argsort(-x[:, 1], kind="stable")] = np.arange(len(x)) + 0.5
-    return above * spacing * spacing / width
+    column compressed by the solver's tolerance, moves the surface, not this weight). Particles
+    within half a spacing of its height count half, as its own does: ranked one by one, a row's
+    particles, level to round-off, carried from nothing to the whole row's weight in whatever order
+    round-off put them (a flip tank's wall column read 2.4% off at D/20, every particle exact)."""
+    y = x[:, 1]
+    ys = np.sort(y)
+    higher = len(y) - np.searchsorted(ys, y + 0.5 * spacing, side="right")
+    level = len(y) - higher - np.searchsorted(ys, y - 0.5 * spacing, side="left")
+    return (higher + 0.5 * level) * spacing * spacing / width
 
 
 def layer_means(depth: np.ndarray, pressure: np.ndarray, thickness: float, lo: float, hi: float):
