@@ -61,7 +61,8 @@ def build(name: str, cfg_path: str, sets, warm: int):
 
     config = importlib.import_module(f"{name}.config")
     simulation = importlib.import_module(f"{name}.simulation")
-    sim = simulation.Simulation(config.load(cfg_path, list(sets)))
+    scene = getattr(simulation, "Scene", None) or simulation.Simulation  # the name before issue 22
+    sim = scene(config.load(cfg_path, list(sets)))
     sim.advance(warm)
     ti.sync()
     return sim

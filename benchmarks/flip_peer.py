@@ -66,10 +66,10 @@ def main():
     import taichi as ti
 
     from taichi_sph.config import resolve
-    from taichi_sph.simulation import Simulation
+    from taichi_sph.simulation import Scene
 
     ti.init(arch=ti.cpu, log_level=ti.ERROR, **({"cpu_max_num_threads": args.threads} if args.threads else {}))
-    sim = Simulation(resolve(scene(), source="benchmarks/flip_peer.py"))
+    sim = Scene(resolve(scene(), source="benchmarks/flip_peer.py"))
     sim.advance(3)  # compiles
     best = {"flip": 0.0, "peer": 0.0}
     peer_info = {}

@@ -145,7 +145,7 @@ def main():
     from taichi_sph import runtime
     from taichi_sph.config import load
     from taichi_sph.rendering.software import SoftwareRenderer
-    from taichi_sph.simulation import Simulation
+    from taichi_sph.simulation import Scene
 
     runtime.init(args.arch)
     args.configs = args.configs or ["configs/dam_break_3d.toml", "configs/dam_break_2d.toml"]
@@ -153,7 +153,7 @@ def main():
     results = []
     for path in args.configs:
         cfg = load(path, args.sets)
-        sim = Simulation(cfg)
+        sim = Scene(cfg)
         sim.advance(args.steps)
         r = cfg["render"]
         size = (sim, r["width"], r["height"], r["color_by"])

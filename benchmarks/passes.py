@@ -36,12 +36,12 @@ def main():
 
     from taichi_sph import runtime
     from taichi_sph.config import load
-    from taichi_sph.simulation import Simulation
+    from taichi_sph.simulation import Scene
 
     runtime.init("cpu")
     timed = []  # (solver, pass, kernel, particles)
     for solver, names in PASSES.items():
-        sim = Simulation(load(args.config, args.set + [f"simulation.solver={solver}"]))
+        sim = Scene(load(args.config, args.set + [f"simulation.solver={solver}"]))
         for name in names:
             timed.append((solver, name, _kernel(getattr(sim.solver, name)), sim.n))
     for _, _, kernel, _ in timed:

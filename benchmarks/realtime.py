@@ -36,13 +36,13 @@ def measure_row(row: str, walls: str, solvers, span: float, reps: int) -> list[d
 
     from taichi_sph import runtime
     from taichi_sph.config import load
-    from taichi_sph.simulation import Simulation
+    from taichi_sph.simulation import Scene
 
     runtime.init("cpu")
     path, sets = ROWS[row]
     sims = {}
     for solver in solvers:
-        sim = Simulation(load(str(ROOT / path), [*sets, f'simulation.solver="{solver}"',
+        sim = Scene(load(str(ROOT / path), [*sets, f'simulation.solver="{solver}"',
                                                  f'boundary.method="{walls}"']))
         sim.advance(3)  # compiles every kernel of a step
         ti.sync()

@@ -26,11 +26,11 @@ FPS = 60
 def measure(solver: str, seconds: float, boundary: str, arch: str) -> dict:
     from taichi_sph import runtime
     from taichi_sph.config import load
-    from taichi_sph.simulation import Simulation
+    from taichi_sph.simulation import Scene
 
     runtime.init(arch)
     cfg = load(str(ROOT / "configs" / CONFIGS[solver]), [f"boundary.method={boundary}"])
-    sim = Simulation(cfg)
+    sim = Scene(cfg)
     sim.advance_to(1.0 / FPS)  # compiles every kernel; not timed
     start_steps, start_time = sim.step_count, sim.time
     mean_err = max_err = 0.0

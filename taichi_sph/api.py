@@ -105,9 +105,9 @@ class Simulation:
             raise TypeError(f"taichi_sph.Simulation: cfg: expected a resolved config (taichi_sph.load makes "
                             f"the Simulation), got {type(cfg).__name__}")
         _on_taichi_thread("taichi_sph.Simulation")
-        from .simulation import Simulation as Core
+        from .simulation import Scene
 
-        self.core = Core(cfg)
+        self.core = Scene(cfg)
         self.arch = arch  # the backend in use: "cpu", "cuda", "vulkan", "metal"
         # The live values as set (the fields hold float32 copies), for the stability check of set().
         self._live = {key: cfg.get(key) for key in self.core.live}

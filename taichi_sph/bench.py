@@ -25,9 +25,9 @@ def bench(cfg, arch: str, steps: int, warmup: int, as_json: bool, profile: bool 
     import taichi as ti
 
     actual = runtime.init(arch, kernel_profiler=profile)
-    from .simulation import Simulation
+    from .simulation import Scene
 
-    sim = Simulation(cfg)
+    sim = Scene(cfg)
     sim.advance(warmup)  # compiles every kernel the step uses
     sim.check()
     ti.sync()

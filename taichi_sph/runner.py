@@ -206,9 +206,9 @@ def _run(cfg, out: str, arch: str, quiet: bool, source) -> int:
     from . import runtime
 
     actual = runtime.init(arch)
-    from .simulation import Simulation
+    from .simulation import Scene
 
-    sim = Simulation(cfg)
+    sim = Scene(cfg)
     started = time.perf_counter()
     outputs = Outputs(out, cfg, sim)
     total = cfg["simulation"]["steps"] if source is None else source.total_steps

@@ -1,4 +1,7 @@
-"""A scene, built from a resolved config: particles, grid, kernels, boundary, solver and diagnostics."""
+"""A scene, built from a resolved config: particles, grid, kernels, boundary, solver and diagnostics.
+
+Scene is what `run`, the window, `bench` and `validate` step; the Python API's `taichi_sph.Simulation`
+(api.py) wraps one as its `core`."""
 import math
 
 import numpy as np
@@ -16,7 +19,7 @@ from .particles import Particles
 from .solvers.base import get_live, set_live
 
 
-class Simulation:
+class Scene:
     def __init__(self, config):
         self.config = config
         sim, fluid, dom = config["simulation"], config["fluid"], config["domain"]

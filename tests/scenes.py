@@ -2,7 +2,7 @@
 import numpy as np
 
 from taichi_sph.config import resolve
-from taichi_sph.simulation import Simulation
+from taichi_sph.simulation import Scene
 
 
 def scene(dim=2, blocks=(), **sections) -> dict:
@@ -13,8 +13,8 @@ def scene(dim=2, blocks=(), **sections) -> dict:
     return raw
 
 
-def simulation(raw: dict) -> Simulation:
-    return Simulation(resolve(raw, source="<test>"))
+def simulation(raw: dict) -> Scene:
+    return Scene(resolve(raw, source="<test>"))
 
 
 def settled_pressure(sim, settle: float):

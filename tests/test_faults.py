@@ -223,13 +223,13 @@ def test_numbers_the_f32_fields_cannot_hold_are_refused_naming_the_key(overrides
 def test_extreme_values_that_resolve_also_start(solver, key, value):
     """`check` ok means `run` starts: a few of the sweep's clean extremes, stepped. (All 57 were, once,
     by hand: a support of 1e30 m and pbf.scorr_k = 1e30 failed, and are refused now.)"""
-    from taichi_sph.simulation import Simulation
+    from taichi_sph.simulation import Scene
 
     raw = copy.deepcopy(BASE)
     raw["simulation"]["solver"] = solver
     section, name = key.split(".")
     raw.setdefault(section, {})[name] = value
-    sim = Simulation(config.resolve(raw, "scene.toml"))
+    sim = Scene(config.resolve(raw, "scene.toml"))
     sim.advance(3)
     stats = sim.check()
     assert sim.step_count == 3 and math.isfinite(stats["max_speed"])
@@ -728,7 +728,7 @@ def test_running_out_of_memory_is_one_error_line_and_exit_4(tmp_path, monkeypatc
     def fail(self, cfg):
         raise error
 
-    monkeypatch.setattr(simulation.Simulation, "__init__", fail)
+    monkeypatch.setattr(simulation.Scene, "__init__", fail)
     assert main(["run", str(tiny_scene(tmp_path)), "--out", str(tmp_path / "out"), "--quiet"]) == 4
     assert "out of memory" in one_error(capsys.readouterr().err)
 

@@ -12,7 +12,7 @@ import pytest
 
 from taichi_sph import solvers
 from taichi_sph.config import load, resolve
-from taichi_sph.simulation import Simulation
+from taichi_sph.simulation import Scene
 
 from scenes import scene
 
@@ -62,7 +62,7 @@ def test_the_derived_step_has_the_same_size_at_every_scale():
 
 @pytest.mark.parametrize("walls", ["reflect", "particles"])
 def test_the_demo_dam_break_stays_incompressible(walls):
-    sim = Simulation(load(DEMO, [f'boundary.method="{walls}"']))
+    sim = Scene(load(DEMO, [f'boundary.method="{walls}"']))
     n = sim.n
     frames = run_frames(sim, 3.0)
     assert sim.n == n
@@ -78,7 +78,7 @@ def small_3d_dam_break(walls: str) -> dict:
 
 @pytest.mark.parametrize("walls", ["reflect", "particles"])
 def test_a_3d_dam_break_runs_through_without_diverging(walls):
-    sim = Simulation(resolve(small_3d_dam_break(walls), source="<test>"))
+    sim = Scene(resolve(small_3d_dam_break(walls), source="<test>"))
     frames = run_frames(sim, 1.5, fps=5.0)
     assert frames[-1]["kinetic_energy"] < max(f["kinetic_energy"] for f in frames)  # it settles
     # Coarse (1,900 particles, sheets one or two cells thick) and so compressed by up to 15% (the
@@ -93,7 +93,7 @@ def test_a_tank_at_rest_has_the_hydrostatic_pressure(spacing):
     depth = 0.4
     raw = scene(2, [{"lower": [0.0, 0.0], "upper": [0.4, depth]}], simulation__solver="flip",
                 fluid__spacing=spacing, domain__upper=[0.4, 0.6])
-    sim = Simulation(resolve(raw, source="<test>"))
+    sim = Scene(resolve(raw, source="<test>"))
     frames = run_frames(sim, 1.0, fps=5.0)
     state = sim.state()
     y, p = state["x"][:, 1], state["pressure"]
@@ -108,12 +108,12 @@ def test_a_tank_at_rest_has_the_hydrostatic_pressure(spacing):
 
 def test_a_saved_state_carries_the_density_of_its_positions():
     """flip's step sums densities before it moves the particles; a state, its statistics and its
-    frames must read those of the positions they show (Simulation.observe)."""
+    frames must read those of the positions they show (Scene.observe)."""
     from taichi_sph import lattice
 
     raw = scene(2, [{"lower": [0.0, 0.0], "upper": [0.3, 0.6]}], simulation__solver="flip",
                 fluid__spacing=0.02, domain__upper=[1.0, 0.8])
-    sim = Simulation(resolve(raw, source="<test>"))
+    sim = Scene(resolve(raw, source="<test>"))
     sim.advance(40)  # the column is collapsing: each step moves particles by ~1/10 of h
     state = sim.state()
     h = sim.config["fluid"]["smoothing_radius"]

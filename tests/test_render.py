@@ -10,7 +10,7 @@ import pytest
 from taichi_sph.config import resolve
 from taichi_sph.rendering.offscreen import OffscreenRenderer, VulkanUnavailable
 from taichi_sph.rendering.software import SoftwareRenderer
-from taichi_sph.simulation import Simulation
+from taichi_sph.simulation import Scene
 
 from cli_helpers import fluid_mask, taichi_sph, tiny_2d
 from conftest import skip_or_fail
@@ -24,7 +24,7 @@ def scene(dim, color_by="speed"):
     raw = {"simulation": {"dim": dim}, "fluid": {"spacing": 0.02 if dim == 2 else 0.04},
            "domain": {"lower": lower, "upper": upper}, "block": [block],
            "render": {"width": 200, "height": 100, "color_by": color_by}}
-    return Simulation(resolve(raw, source="<test>"))
+    return Scene(resolve(raw, source="<test>"))
 
 
 @pytest.fixture(scope="module", params=[2, 3])
@@ -195,7 +195,7 @@ def test_the_3d_surface_has_no_foam_on_still_water_and_foam_where_it_breaks():
     raw = {"simulation": {"dim": 3}, "fluid": {"spacing": 0.04}, "domain": {"lower": lower, "upper": upper},
            "block": [{"lower": lower, "upper": [1.0, 0.12, 0.6]}],
            "render": {"width": 200, "height": 100, "style": "surface", "color_max": 2.0}}  # colours fixed
-    sim = Simulation(resolve(raw, source="<test>"))
+    sim = Scene(resolve(raw, source="<test>"))
     sim.advance(1)  # the densities of the lattice
     v_ref = reference_speed(sim.config)
     v = sim.particles.v.to_numpy()

@@ -6,7 +6,7 @@ import pytest
 
 from taichi_sph.batch import load_sweep
 from taichi_sph.config import load
-from taichi_sph.simulation import Simulation
+from taichi_sph.simulation import Scene
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 SCENES = sorted(p for p in CONFIGS.glob("*.toml") if not p.name.startswith("sweep_"))
@@ -23,7 +23,7 @@ def test_the_issue_s_scenes_are_all_there():
 def test_scene_runs_a_few_steps(path):
     cfg = load(path)
     assert cfg.dim == (3 if path.stem.endswith("_3d") else 2)
-    sim = Simulation(cfg)
+    sim = Scene(cfg)
     assert 1000 < sim.n < 50_000, "a scene worth watching that still runs in minutes here"
     x0 = sim.state()["x"]
     sim.advance(5)

@@ -8,7 +8,7 @@ from taichi_sph.config import resolve
 from taichi_sph.config.scales import reference_speed
 from taichi_sph.rendering.ggui import BACKGROUND, BOX_COLOR
 from taichi_sph.rendering.software import SoftwareRenderer
-from taichi_sph.simulation import Simulation
+from taichi_sph.simulation import Scene
 
 W, H = 200, 100
 SPACING = 0.02
@@ -18,7 +18,7 @@ def scene(blocks, solver="muller03", **render):
     raw = {"simulation": {"dim": 2, "solver": solver}, "fluid": {"spacing": SPACING},
            "domain": {"lower": [0.0, 0.0], "upper": [1.0, 0.5]}, "block": blocks,
            "render": {"width": W, "height": H, "style": "surface", **render}}
-    return Simulation(resolve(raw, source="<test>"))
+    return Scene(resolve(raw, source="<test>"))
 
 
 @pytest.fixture(scope="module")

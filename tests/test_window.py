@@ -3,7 +3,7 @@
 Each session runs `taichi-sph view` as a person would. `--record-input` gives one line per frame,
 so the test can follow the frames and read, in world coordinates, what the mouse did; `--save-state`
 gives the final particles. Baselines, the same steps without the mouse, are the same scene stepped
-in this process: the window runs the headless Simulation, and on one backend the solver is
+in this process: the window runs the headless Scene, and on one backend the solver is
 deterministic to the bit, so any difference is the mouse's doing.
 """
 import json
@@ -21,7 +21,7 @@ import pytest
 from conftest import skip_or_fail
 from taichi_sph import config
 from taichi_sph.config.scales import reference_speed
-from taichi_sph.simulation import Simulation
+from taichi_sph.simulation import Scene
 
 CLI = [sys.executable, "-m", "taichi_sph"]
 SUBSTEPS = 10
@@ -103,7 +103,7 @@ def baseline(scenes):
 
     def state(name: str, steps: int) -> dict:
         if name not in sims:
-            sims[name] = Simulation(config.load(scenes[name]))
+            sims[name] = Scene(config.load(scenes[name]))
         sim = sims[name]
         sim.reset()
         sim.advance(steps)

@@ -1,4 +1,4 @@
-"""The live window (`taichi-sph view`): a GGUI front end on the same Simulation as headless runs.
+"""The live window (`taichi-sph view`): a GGUI front end on the same Scene as headless runs.
 
 app.py runs the frame loop; controls.py is the panel and the keys; pointer.py turns the mouse into
 forcing or camera moves; camera.py orbits the 3D view and casts the ray through the cursor;

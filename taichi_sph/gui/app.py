@@ -2,7 +2,7 @@
 
 Each frame: read the keys, the panel and the mouse into one frame record; apply it to the simulation
 with replay.apply_frame (the same function a headless replay uses); draw the fluid and the mouse's
-ring; record the frame if asked; show it. The Simulation is the one `run` builds from the same
+ring; record the frame if asked; show it. The Scene is the one `run` builds from the same
 config, so the window shows the same physics as headless runs, whatever the solver.
 """
 import contextlib
@@ -21,7 +21,7 @@ from ..io import outdir
 from ..io.outdir import OutputDir
 from ..paths import REPO_ROOT
 from ..rendering.ggui import ParticleView, ensure_runtime_dir
-from ..simulation import Simulation
+from ..simulation import Scene
 from .camera import OrbitCamera
 from .controls import PLACE, Panel, Requests, handle_keys, live_keys, next_color
 from .drawing import Chooser, drawings
@@ -156,7 +156,7 @@ class App:
     def load(self, cfg):
         self.cfg = cfg
         self.scene_name = cfg.name
-        self.sim = Simulation(cfg)
+        self.sim = Scene(cfg)
         self.view = ParticleView(self.sim, self.width, self.height, cfg["render"]["color_by"])
         self._frame_scene()
         self.chooser = Chooser(drawings(self.view, cfg["render"]["renderer"]))

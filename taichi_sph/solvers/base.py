@@ -31,7 +31,7 @@ class Solver:
     name = ""
     adaptive = False  # True: step() chooses its own dt (read back after each step)
     stats_columns = ()  # what stats() returns, as extra stats.csv columns
-    # False: step() leaves particles.density as it was (not of the positions it moves to); Simulation
+    # False: step() leaves particles.density as it was (not of the positions it moves to); Scene
     # then calls refresh() before anything reads the density (statistics, states, frames).
     density_in_step = True
 
@@ -48,7 +48,7 @@ class Solver:
         self.dt = ti.field(ti.f32, ())
         self.gravity = ti.Vector.field(self.dim, ti.f32, ())
         # Parameters that may change between steps, by their config key. Constructors only allocate:
-        # Simulation writes the values once every field exists (see simulation.py for why).
+        # Scene writes the values once every field exists (see simulation.py for why).
         self.live = {"simulation.dt": self.dt, "simulation.gravity": self.gravity}
         # The density sum of Grid.for_all_neighbors: Σ_j W_ij over fluid, Σ_b Ψ_b W_ib over walls.
         self.DensitySum = ti.types.struct(fluid=ti.f32, wall=ti.f32)

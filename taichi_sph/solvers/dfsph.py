@@ -23,7 +23,7 @@ Choices where the papers are silent or leave options:
   then bounces on its floor, step after step, at 4 g. With ω = ½ it rests, with p = ρ0 g d.
 - The step is Δt = min over particles of the time in which a particle moving at |v_i| and accelerating
   at |a_i| (non-pressure) covers cfl · Δx, capped by simulation.dt; before a frame (`time_left`, from
-  Simulation.advance_to) it lands on the frame's time in one or two equal steps, never leaving a
+  Scene.advance_to) it lands on the frame's time in one or two equal steps, never leaving a
   sliver: a step that short would correct the compression left by the last one (up to the
   tolerance) at once, a kick of (ρ − ρ0)/ρ · h/Δt. |a_i| counts, or a tank at rest would take one
   huge first step. A frame less than LANDING_SLACK (1e-4) of a step beyond the CFL step is landed in
@@ -95,7 +95,7 @@ class DFSPH(Solver):
         # `simulation.dt` is the longest step; self.dt is the one the last step took.
         self.dt_max = ti.field(ti.f32, ())
         self.dt_cfl = ti.field(ti.f32, ())  # the longest step the CFL condition allows now
-        self.time_left = math.inf  # Simulation.advance_to: how far the next frame is
+        self.time_left = math.inf  # Scene.advance_to: how far the next frame is
         self.viscosity = ti.field(ti.f32, ())
         self.artificial_viscosity = ti.field(ti.f32, ())
         # ν_a per unit α, and c_L (the docstring)

@@ -29,7 +29,7 @@ Per step (one code path for 2D and 3D):
    drift compensation's; the walls.
 
 The step never leaves the density of the positions it moves to (`density_in_step = False`):
-Simulation asks refresh() for it where something reads it (statistics, states, frames coloured by
+Scene asks refresh() for it where something reads it (statistics, states, frames coloured by
 it), so a saved state's density is that of its positions.
 
 Choices where the papers are silent (or differ):

@@ -1,7 +1,7 @@
 """`taichi-sph validate`: the dam break of Martin & Moyce (1952) and the hydrostatic tank, for every
 solver and boundary method, as error tables, PNG plots and a Markdown report.
 
-Everything runs in-process: a config dict resolved (config.resolve), a Simulation advanced and
+Everything runs in-process: a config dict resolved (config.resolve), a Scene advanced and
 sampled. The solver and the boundary are only config keys (`simulation.solver`, `boundary.method`), so
 a new solver is validated by naming it, or by default once it is in the registry (config/keys.py,
 SOLVER_NAMES).

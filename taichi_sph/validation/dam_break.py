@@ -47,10 +47,10 @@ def scene(a: float, resolution: int, solver: str, boundary: str, dt: float | Non
 
 
 def build(a: float, resolution: int, solver: str, boundary: str, dt: float | None = None):
-    from ..simulation import Simulation
+    from ..simulation import Scene
 
     raw = scene(a, resolution, solver, boundary, dt)
-    return Simulation(resolve(raw, source=f"<dam break: {solver}, {boundary}, a = {a} m, a/{resolution}>"))
+    return Scene(resolve(raw, source=f"<dam break: {solver}, {boundary}, a = {a} m, a/{resolution}>"))
 
 
 @dataclass

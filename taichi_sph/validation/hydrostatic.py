@@ -129,11 +129,11 @@ class TankRun:
 
 
 def run(resolution: int, solver: str, boundary: str) -> TankRun:
-    from ..simulation import Simulation
+    from ..simulation import Scene
 
     start = time.perf_counter()
     cfg = settling_config(resolution, solver, boundary)
-    sim = Simulation(cfg)
+    sim = Scene(cfg)
     fluid, g = cfg["fluid"], math.hypot(*cfg["simulation"]["gravity"])
     spacing, h, rho0 = fluid["spacing"], fluid["smoothing_radius"], fluid["rest_density"]
     dt, unit = cfg["simulation"]["dt"], math.sqrt(DEPTH / g)
