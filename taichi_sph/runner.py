@@ -5,6 +5,7 @@ cluster's SIGTERM) leaves valid files: stats.csv flushed per row, the MP4 closed
 written to a temporary name and renamed into place. Ctrl-C is taken between steps, never in the middle
 of a frame; a second Ctrl-C stops at once.
 """
+import contextlib
 import math
 import os
 import signal
@@ -157,6 +158,17 @@ class StopRequests:
     def shield(self):
         self.shielded = True
 
+    @contextlib.contextmanager
+    def deferred(self):
+        """Within it a second signal is only noted, as in the shutdown: a frame's outputs (its stats
+        row, image and state) are written whole or not at all, and the run stops at the next check.
+        (Raised between the stats row and the image, it left stats.csv a frame the MP4 lacked.)"""
+        shielded, self.shielded = self.shielded, True
+        try:
+            yield
+        finally:
+            self.shielded = shielded
+
     def check(self):
         if self.signum is not None and not self.shielded:
             raise Interrupted(self.signum)
@@ -274,7 +286,7 @@ def simulate(sim, outputs, progress, stop) -> dict:
     frame, stats = 0, {}
     while True:
         while frame < len(schedule) and schedule[frame] == sim.step_count:
-            stats = _frame(sim, outputs, frame)
+            stats = _frame(sim, outputs, frame, stop)
             frame += 1
         if sim.step_count >= total:
             break
@@ -298,7 +310,7 @@ def simulate_adaptive(sim, outputs, progress, stop) -> dict:
         sim.advance_to(t, last)
         if t - sim.time > 1e-6 * cfg["simulation"]["dt"]:
             break  # the steps ran out before this frame's time
-        stats = _frame(sim, outputs, frame)
+        stats = _frame(sim, outputs, frame, stop)
         _update(sim, progress)
         stop.check()
     end = duration if last is None else math.inf
@@ -308,12 +320,13 @@ def simulate_adaptive(sim, outputs, progress, stop) -> dict:
     return stats
 
 
-def _frame(sim, outputs, index: int) -> dict:
+def _frame(sim, outputs, index: int, stop) -> dict:
     debug = sim.config["debug"]
     if debug["fault"] != "none" and sim.step_count >= debug["fault_step"]:
         inject_fault(sim, debug["fault"])
     stats = sim.check()
-    outputs.frame(index, stats)
+    with stop.deferred():
+        outputs.frame(index, stats)
     return stats
 
 
@@ -332,7 +345,8 @@ def replay(sim, outputs, progress, stop, source) -> dict:
     stats = {}
     for index, _ in enumerate(source.schedule(sim, outputs)):
         stats = sim.check()
-        outputs.frame(index, stats)
+        with stop.deferred():
+            outputs.frame(index, stats)
         progress.update(sim.step_count, _progress_text(sim, sim.config), work=sim.n * sim.step_count,
                         work_unit="particle-steps")
         stop.check()
