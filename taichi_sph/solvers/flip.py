@@ -9,10 +9,10 @@ thousand cells instead of ten thousand particles with twenty neighbours each. Th
 by advection (CFL), not by sound or by the solver's reach.
 
 Per step (one code path for 2D and 3D):
-1. Separation: pairs of particles closer than the rest spacing Δx are pushed apart (each by half
-   the shortfall, summed over its neighbours: one pass on the SPH grid, as Ten Minute Physics' FLIP
-   does on a grid of its own), and the same pass sums each particle's SPH density, which the drift
-   compensation reads. The grid's velocities cannot see how particles are spread within a cell;
+1. Separation: pairs of particles closer than GAP (0.95 of the rest spacing Δx) are pushed apart
+   (each by half the shortfall, summed over its neighbours: one pass on the SPH grid, as Ten Minute
+   Physics' FLIP does on a grid of its own), and the same pass sums each particle's SPH density,
+   which the drift compensation reads. The grid's velocities cannot see how particles are spread within a cell;
    without it they clump in lines and leave holes.
 2. Particle to grid: v += Δt (g + mouse); velocities to the faces (trilinear weights), the
    particles' squares to the cells (the fill); a cell is solid (outside the container, or its
