@@ -434,8 +434,10 @@ class SoftwareRenderer:
             self.screen[i] = ti.Vector([centre[0], self.height - centre[1], 1.0, radius_px])
             self.packed[i] = self._pack(self.view.color[i])
 
-    @ti.kernel
-    def _lines_2d(self):
+    @ti.func
+    def box_lines_2d(self, behind: ti.template(), arg):
+        """The container's four edges, pixel by pixel, wherever behind(row, col, arg) says nothing of
+        the fluid covers the pixel (the water style's test differs from the particles')."""
         for e in range(4):
             a = self.view.box_px[2 * e] * ti.Vector([self.width, self.height])
             b = self.view.box_px[2 * e + 1] * ti.Vector([self.width, self.height])
@@ -444,8 +446,16 @@ class SoftwareRenderer:
                 p = a + (b - a) * (s / steps)
                 col, row = ti.cast(ti.floor(p[0]), ti.i32), ti.cast(ti.floor(self.height - p[1]), ti.i32)
                 col, row = ti.min(ti.max(col, 0), self.width - 1), ti.min(ti.max(row, 0), self.height - 1)
-                if self.owner[row, col] < 0:  # behind the fluid
+                if behind(row, col, arg):
                     self._put(row, col, ti.Vector(BOX_COLOR))
+
+    @ti.func
+    def _no_particle(self, row, col, unused):
+        return self.owner[row, col] < 0
+
+    @ti.kernel
+    def _lines_2d(self):
+        self.box_lines_2d(self._no_particle, 0)
 
     # --- 3D ------------------------------------------------------------------------------------
     @ti.func

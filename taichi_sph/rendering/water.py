@@ -18,7 +18,7 @@ import math
 import taichi as ti
 
 from ..config.scales import reference_speed
-from .ggui import BACKGROUND, BOX_COLOR
+from .ggui import BACKGROUND
 from .software import BACKGROUND_PACKED, FOAM, FOAM_SPEED, OPAQUE  # foam: the 3D surface's thresholds and colour
 
 CELL = 1.0  # the grid's cell, in particle spacings: at rest each node then holds about one particle
@@ -211,21 +211,16 @@ class Water2D:
                                     water = ti.Vector([a[1], a[2], a[3]]) / a[0] + RIM * alpha * (1.0 - inside)
                                     r._put(row, col, ti.min(background * (1.0 - alpha) + water * alpha, 1.0))
 
+    @ti.func
+    def _dry(self, row, col, to_grid):
+        """Less than half the pixel covered by the water's edge."""
+        return self._coverage_at(col * to_grid[0] + to_grid[1], row * to_grid[2] + to_grid[3]) < \
+            0.5 * (EDGE[0] + EDGE[1])
+
     @ti.kernel
     def _lines(self, to_grid: ti.types.vector(4, ti.f32)):
-        """The container's edges, behind the water (drawn where it covers less than half a pixel)."""
-        r = self.renderer
-        for e in range(4):
-            a = self.view.box_px[2 * e] * ti.Vector([r.width, r.height])
-            b = self.view.box_px[2 * e + 1] * ti.Vector([r.width, r.height])
-            steps = ti.cast(ti.ceil((b - a).norm()), ti.i32) + 1
-            for s in range(steps + 1):
-                p = a + (b - a) * (s / steps)
-                col, row = ti.cast(ti.floor(p[0]), ti.i32), ti.cast(ti.floor(r.height - p[1]), ti.i32)
-                col, row = ti.min(ti.max(col, 0), r.width - 1), ti.min(ti.max(row, 0), r.height - 1)
-                if self._coverage_at(col * to_grid[0] + to_grid[1], row * to_grid[2] + to_grid[3]) < \
-                        0.5 * (EDGE[0] + EDGE[1]):
-                    r._put(row, col, ti.Vector(BOX_COLOR))
+        """The container's edges, behind the water."""
+        self.renderer.box_lines_2d(self._dry, to_grid)
 
     @ti.kernel
     def _droplets(self, scale: ti.f32, off_x: ti.f32, off_y: ti.f32, radius_px: ti.f32):
