@@ -288,14 +288,18 @@ class FLIP(Solver):
     @ti.func
     def _push_pair(self, i, j, rij, r2, s: ti.template()):
         self.density_pair(i, j, rij, r2, s)
-        s.dp += self._push(rij, r2)
+        # Few pairs are closer than the gap (none in a rest lattice): a branch skips the square
+        # root and the division for the others.
+        if r2 < self.gap * self.gap:
+            s.dp += self._push(rij, r2)
 
     @ti.func
     def _push_wall(self, i, b, rib, r2, s: ti.template()):
         # A boundary particle lies where the fluid's mirror image in the wall would (Δx/2 behind it):
         # it pushes as that image would, with the image's half of the move.
         self.boundary.density_wall(i, b, rib, r2, s)
-        s.dp += self._push(rib, r2)
+        if r2 < self.gap * self.gap:
+            s.dp += self._push(rib, r2)
 
     @ti.func
     def _push_done(self, i, s):
@@ -305,7 +309,10 @@ class FLIP(Solver):
 
     @ti.func
     def separate(self):
-        self.grid.for_all_neighbors(self._push_pair, self._push_wall, self.Push, self._push_done)
+        # One lane, untested (measured on 2D flip, one thread: 4 lanes tested 2.2 ms, this 0.95 ms;
+        # the branched push defeats the lanes' SIMD, and the density needs no distance test).
+        self.grid.for_all_neighbors(self._push_pair, self._push_wall, self.Push, self._push_done,
+                                    lanes=1, test=False)
         for i in range(self.particles.n[None]):
             x = self.particles.x[i] + self.dp[i]
             self.particles.x[i], _ = self.boundary.apply(self._keep_off(x), self.particles.v[i])
