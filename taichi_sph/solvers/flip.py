@@ -57,6 +57,16 @@ Choices where the papers are silent (or differ):
   holds particles apart in thin sheets too, where ρ < ρ0 and the constraint did not act. A boundary
   particle lies where a fluid particle's mirror image in the wall would, and pushes as that image
   would.
+- The separation's pass runs one lane per particle with no distance test, its push behind a branch
+  on r² < GAP² (Grid.for_all_neighbors' lanes and test change only the speed). Measured on issue
+  20's scene (10k, 2D, one CPU thread, 0.5 s into the collapse, kernels timed in one process): 0.95
+  ms against 2.2 ms for the grid's four tested lanes, which compute the square root and division
+  of every candidate for every lane (four lanes untested, the push branched: 1.4 ms; one lane
+  tested: 1.3 ms; the 3D dam break's whole step, one lane tested against untested: 0.90x). The
+  density alone costs 0.41 ms in four lanes, and a push over only the 2^dim cells within GAP
+  (~15 candidates for 36) 0.82 ms beside 1.06 ms over all of them (far less than the candidates
+  fall): the two passes took 1.38 ms against this one's 1.35 ms in the same run. A grid of the
+  separation's own, particle-sized, would add its rebuild (0.33 ms) to such two passes.
 - The drift compensation ignores compression below DEAD_BAND (0.2%): a rest lattice is the SPH
   density's minimum, so any round-off raises it somewhere, and pushing that apart disturbs the
   lattice further: a resting tank's energy grew from round-off to +2.5% in 1 s (the PBF constraint,
@@ -309,8 +319,7 @@ class FLIP(Solver):
 
     @ti.func
     def separate(self):
-        # One lane, untested (measured on 2D flip, one thread: 4 lanes tested 2.2 ms, this 0.95 ms;
-        # the branched push defeats the lanes' SIMD, and the density needs no distance test).
+        # One lane, untested: 2.3x faster than the grid's default (the module's notes).
         self.grid.for_all_neighbors(self._push_pair, self._push_wall, self.Push, self._push_done,
                                     lanes=1, test=False)
         for i in range(self.particles.n[None]):

@@ -11,6 +11,11 @@ another run): CFL 2.0 (7.0 ms) 0.88-0.96% / 1.6-2.2% (without flip.py's swell ba
 1.1-1.5%). Without the swell band and with the separation's gap at Δx: 2.0
 0.34-0.44% / 1.0-1.6%; 2.25 (7.9 ms) 0.51-1.19% / 1.6-2.6% (over the 1% target in one run of
 three); 3.0 (10.5 ms) 1.2-2.8% / 4.5-12.8%. FLIP_MAX_CFL is where the worst frame passes 5%.
+Longer steps measured again for issue 20 (the swell band and gap 0.95 Δx, reflecting walls, one run
+each, the bound lifted for the test): CFL 3.0 5.9% / 12.2%; with the advection in 2 midpoint
+sub-steps through the same grid 1.8% / 3.7%, in 4 1.6% / 3.5%, 2 and 96 sweeps 1.6% / 4.8%;
+CFL 4.0 diverged with 32 sweeps (with 4 advection sub-steps too), 96 sweeps 4.1% / 9.6%. Sub-stepped
+advection helps but does not bring a longer step under the 1% target: the step stays at 2.0.
 """
 from ..config.scales import advective_bound, reference_speed, round_sig
 from .spec import SolverSpec
