@@ -66,7 +66,10 @@ Choices where the papers are silent (or differ):
   density alone costs 0.41 ms in four lanes, and a push over only the 2^dim cells within GAP
   (~15 candidates for 36) 0.82 ms beside 1.06 ms over all of them (far less than the candidates
   fall): the two passes took 1.38 ms against this one's 1.35 ms in the same run. A grid of the
-  separation's own, particle-sized, would add its rebuild (0.33 ms) to such two passes.
+  separation's own, particle-sized, would add its rebuild (0.33 ms) to such two passes. Separating
+  every other step (the rebuild and the pass, a third of a step, skipped between) put the demo over its
+  1%: 1.01-1.06% mean / 1.8-2.0% worst (reflecting walls, dt ×0.99, 1, 1.01), with twice the push
+  1.05-1.09% / 1.7-1.8%.
 - The drift compensation ignores compression below DEAD_BAND (0.2%): a rest lattice is the SPH
   density's minimum, so any round-off raises it somewhere, and pushing that apart disturbs the
   lattice further: a resting tank's energy grew from round-off to +2.5% in 1 s (the PBF constraint,
