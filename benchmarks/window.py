@@ -1,7 +1,7 @@
 """The live window's pace under Xvfb: frame rate, x real time, and milliseconds stepping and drawing.
 
     .venv/bin/python benchmarks/window.py [--rows 2d,3d-flip] [--frames 300] [--rounds 1]
-                                          [--reference REV] [--json FILE]
+                                          [--reference REV] [--serial] [--json FILE]
 
 Each row is `taichi-sph view CONFIG --max-frames N` in a private Xvfb (with Mesa's lavapipe for
 GGUI), as a person would run it; the figures are the averages `view` prints on exit (after its first
@@ -9,8 +9,10 @@ GGUI), as a person would run it; the figures are the averages `view` prints on e
 `3d-flip` configs/dam_break_3d.toml with simulation.solver = "flip" (30k). `--reference REV` runs
 each row also from the tree at git revision REV (extracted to a temporary folder, imported first),
 alternating with the current tree, so that both see the same load: on a shared machine only
-interleaved runs compare. A revision whose `view` does not print its stepping and drawing shows
-"-" there. Prints a Markdown table (the README's).
+interleaved runs compare. `--serial` runs each row also with TAICHI_SPH_WINDOW_LOOP=serial (the
+window steps in its own process, before it draws: gui/stepping.py), alternating likewise. A
+revision whose `view` does not print its stepping and drawing shows "-" there. Prints a Markdown
+table (the README's).
 """
 import argparse
 import json
@@ -61,12 +63,14 @@ def extract(rev: str) -> Path:
     return folder
 
 
-def run_view(tree: Path, row: str, frames: int, env: dict) -> dict:
+def run_view(tree: Path, row: str, frames: int, env: dict, serial: bool = False) -> dict:
     config, sets = ROWS[row]
     cmd = [sys.executable, "-m", "taichi_sph", "view", config, "--max-frames", str(frames)]
     for s in sets:
         cmd += ["--set", s]
     env = dict(env, PYTHONPATH=str(tree))  # this tree's package first, whatever is installed
+    if serial:
+        env["TAICHI_SPH_WINDOW_LOOP"] = "serial"
     out = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True, timeout=1800)
     match = SUMMARY.search(out.stderr)
     if out.returncode != 0 or not match:
@@ -83,28 +87,31 @@ def main():
     ap.add_argument("--frames", type=int, default=300)
     ap.add_argument("--rounds", type=int, default=1, help="runs of each row (and version), interleaved")
     ap.add_argument("--reference", help="also run the tree at this git revision, alternating")
+    ap.add_argument("--serial", action="store_true", help="also run the serial loop, alternating")
     ap.add_argument("--json", help="write the results to this file too")
     args = ap.parse_args()
     rows = args.rows.split(",")
     for row in rows:
         if row not in ROWS:
             sys.exit(f"error: --rows: unknown row {row!r}: expected some of {', '.join(ROWS)}")
-    trees = {"this tree": ROOT}
+    trees = {"this tree": (ROOT, False)}
+    if args.serial:
+        trees["this tree, serial loop"] = (ROOT, True)
     if args.reference:
-        trees[args.reference] = extract(args.reference)
+        trees[args.reference] = (extract(args.reference), False)
     xvfb, env = start_xvfb()
     results = []
     try:
         for _ in range(args.rounds):
             for row in rows:
-                for name, tree in trees.items():
-                    r = run_view(tree, row, args.frames, env)
+                for name, (tree, serial) in trees.items():
+                    r = run_view(tree, row, args.frames, env, serial)
                     results.append({"row": row, "tree": name, **r})
                     print(f"{row} ({name}): {r}", file=sys.stderr, flush=True)
     finally:
         xvfb.terminate()
         xvfb.wait(timeout=30)
-        for name, tree in trees.items():
+        for tree, _ in trees.values():
             if tree != ROOT:
                 shutil.rmtree(tree, ignore_errors=True)
     ms = lambda r, k: f"{r[k]:.1f}" if k in r else "-"  # noqa: E731

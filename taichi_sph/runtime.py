@@ -20,8 +20,10 @@ def thread() -> threading.Thread | None:
     return _thread
 
 
-def init(arch: str = "cpu", debug: bool = False, kernel_profiler: bool = False) -> str:
-    """ti.init once per process; returns the backend actually in use ("cpu", "cuda", ...)."""
+def init(arch: str = "cpu", debug: bool = False, kernel_profiler: bool = False,
+         threads: int | None = None) -> str:
+    """ti.init once per process; returns the backend actually in use ("cpu", "cuda", ...).
+    `threads`: the most CPU threads Taichi's kernels use (None: one per core)."""
     global _started, _thread
     if _started is not None:
         return _started
@@ -29,7 +31,8 @@ def init(arch: str = "cpu", debug: bool = False, kernel_profiler: bool = False) 
     # Taichi prints "Starting on arch=..." to stdout, where our JSON and TOML go.
     with contextlib.redirect_stdout(sys.stderr):
         ti.init(arch=ARCHS[arch], debug=debug, log_level=ti.ERROR, enable_fallback=True,
-                default_fp=ti.f32, kernel_profiler=kernel_profiler)
+                default_fp=ti.f32, kernel_profiler=kernel_profiler,
+                **({"cpu_max_num_threads": threads} if threads else {}))
     actual = ti.lang.impl.current_cfg().arch.name
     # Report backends by the names `--arch` takes (docs/cli.md).
     _started = "cpu" if actual in ("x64", "arm64") else actual

@@ -628,22 +628,32 @@ def test_repeated_signals_do_not_cut_the_shutdown_short(tmp_path, signum):
     assert info["frames"] == len(frames) == summary["frames"] and not info["decode_errors"]
 
 
-def test_the_window_loop_stops_on_a_signal_and_signals_in_its_shutdown_change_nothing(tmp_path):
+def bare_app(tmp_path):
+    """The window's loop alone: no window, no Vulkan, no scene."""
     from types import SimpleNamespace
 
     from taichi_sph.gui.app import App
 
-    closed = []
-    app = App.__new__(App)  # the loop alone: no window, no Vulkan
+    app = App.__new__(App)
     app.window = SimpleNamespace(running=True)
     app.frames = app.last_steps = 0
     app.last_seconds = (0.0, 0.0)
     app.max_frames, app.diverged, app.input_log = None, False, None
     app.values = {"simulation.dt": 1e-3}
-    app.timing = SimpleNamespace(frame=lambda *a: None, summary=lambda n: "timing")
+    app.timing = SimpleNamespace(frame=lambda *a, **k: None, summary=lambda n: "timing")
     app.chooser = SimpleNamespace(status=lambda: "renderer")
-    app.sim = SimpleNamespace(n=1, state=lambda: {"x": np.zeros((1, 2))})
+    app.sim = SimpleNamespace(n=1)
+    app.stepping = SimpleNamespace(overlapped=True, collect=lambda: None, state=lambda: {"x": np.zeros((1, 2))})
+    app.waited = 0.0
     app.save_state = str(tmp_path / "state.npz")
+    return app
+
+
+def test_the_window_loop_stops_on_a_signal_and_signals_in_its_shutdown_change_nothing(tmp_path):
+    from types import SimpleNamespace
+
+    closed = []
+    app = bare_app(tmp_path)
 
     def frame():  # the user presses Ctrl-C twice during the second frame
         if app.frames == 1:
@@ -665,6 +675,27 @@ def test_the_window_loop_stops_on_a_signal_and_signals_in_its_shutdown_change_no
             signal.signal(s, h)
     assert closed == [True] and app.frames == 1
     assert np.load(tmp_path / "state.npz")["x"].shape == (1, 2)
+
+
+def test_a_dead_stepping_process_ends_the_window_with_one_error_line(tmp_path, capsys):
+    from types import SimpleNamespace
+
+    from taichi_sph.gui.stepping import SteppingFailed
+
+    closed = []
+    app = bare_app(tmp_path)
+
+    def frame():
+        if app.frames == 2:
+            raise SteppingFailed("the window's stepping process was killed by signal 9; ...")
+        return True
+
+    app.frame, app.recorder = frame, SimpleNamespace(stop=lambda: closed.append(True))
+    assert app.run() == 1
+    errors = [line for line in capsys.readouterr().err.splitlines() if line.startswith("error:")]
+    assert errors == ["error: the window's stepping process was killed by signal 9; ..."]
+    assert closed == [True] and app.frames == 2  # the recordings closed, at the frames shown
+    assert not (tmp_path / "state.npz").exists()  # no state to save: it died with the process
 
 
 # --- the disk: full, read-only, unwritable; and memory -----------------------------------------------

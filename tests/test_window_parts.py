@@ -134,15 +134,16 @@ def test_mouse_drags_belong_to_what_they_started_on(pointer_setup):
 
 
 # --- steps per frame --------------------------------------------------------------------------------
-def run_pacer(pacer, step_seconds, draw_seconds, dt, frames=60):
-    """Frames that cost draw_seconds plus step_seconds a step; the steps of the next frame, and the
-    simulated seconds per wall second over the second half of them."""
+def run_pacer(pacer, step_seconds, draw_seconds, dt, frames=60, overlapped=False):
+    """Frames that cost draw_seconds plus step_seconds a step (overlapped: the longer of the two);
+    the steps of the next frame, and the simulated seconds per wall second over the second half."""
     simulated = wall = 0.0
     for k in range(frames):
         steps = pacer.steps
-        pacer.update(steps, steps * step_seconds, steps * step_seconds + draw_seconds, dt)
+        frame = (max if overlapped else sum)((steps * step_seconds, draw_seconds))
+        pacer.update(steps, steps * step_seconds, frame, dt, drawing=draw_seconds if overlapped else None)
         if k >= frames // 2:
-            simulated, wall = simulated + steps * dt, wall + steps * step_seconds + draw_seconds
+            simulated, wall = simulated + steps * dt, wall + frame
     pacer.rate = simulated / wall
     return pacer.steps
 
@@ -173,6 +174,15 @@ def test_auto_steps_keep_real_time_where_they_can_and_never_run_ahead_of_it():
     drawing = pacing.Pacer()
     assert run_pacer(drawing, 2e-3, 0.2, dt) == pytest.approx(0.2 / 2e-3, abs=2)
     assert drawing.shortfall(dt) == "drawing short: 200.0 ms > 16.7"
+    # Stepping beside the drawing (gui/stepping.py), the same two machines: the frame is the longer
+    # part, so the first keeps real time at 1/(12 ms), the second steps a whole floor-rate frame.
+    mid = pacing.Pacer()
+    run_pacer(mid, 0.5 * dt, 0.012, dt, frames=200, overlapped=True)
+    assert mid.rate == pytest.approx(1.0, rel=0.05) and mid.fps == pytest.approx(1 / 0.012, rel=0.05)
+    assert mid.shortfall(dt) is None
+    slow = pacing.Pacer()
+    assert run_pacer(slow, 2e-3, 0.01, dt, overlapped=True) == pytest.approx(1 / pacing.FLOOR_FPS / 2e-3, abs=2)
+    assert slow.shortfall(dt) == "stepping short: 33.3 ms per 16.7 (2.0x)"
     # Paused, real time owes nothing: no burst of steps on resuming.
     paused = pacing.Pacer()
     run_pacer(paused, 1e-6, 1.0 / 120, dt)
@@ -268,6 +278,49 @@ def test_frames_with_parameter_changes_and_resets_replay_exactly(pointer_setup, 
     assert not np.array_equal(sim.state()["x"], states[0]["x"])
     for key in ("simulation.gravity", "fluid.viscosity"):
         sim.set(key, cfg.get(key))
+
+
+def test_the_stepping_process_hands_each_frame_the_state_this_process_reaches(pointer_setup):
+    """The window's stepping process (gui/stepping.py) applies each frame's record as a replay does:
+    what it hands back after a record, which the window draws in its next frame, is the Scene's here
+    after the same records, bit for bit, the mouse's pull included. A killed process is an error
+    that names it, not a hang."""
+    from taichi_sph.gui import stepping
+    from taichi_sph.replay import apply_frame
+
+    sim, _ = pointer_setup
+    cfg = sim.config
+    mouse = {"mode": 1, "origin": [[0.3, 0.1], [0.32, 0.15]], "velocity": [0.4, 1.0], "radius": 0.1,
+             "strength": 40.0, "damping": 10.0}
+    frames = [{"steps": 3}, {"steps": 6, "mouse": mouse}, {"steps": 4, "set": {"simulation.gravity": [2.0, -5.0]}},
+              {"steps": 2, "reset": True}]
+    steps = stepping.Process("cpu")
+    try:
+        mirror = steps.load(cfg)
+        assert steps.collect() is None  # nothing in flight
+        sim.reset()
+        shown = []
+        for frame in frames:
+            steps.submit(frame)
+            done = steps.collect()
+            apply_frame(sim, frame)
+            sim.observe()
+            assert done.steps == frame["steps"] and not done.stats["problem"]
+            assert (mirror.n, mirror.time, mirror.step_count) == (sim.n, sim.time, sim.step_count)
+            for name in ("x", "v", "density", "pressure"):
+                mine, theirs = (getattr(p, name).to_numpy()[:sim.n] for p in (sim.particles, mirror.particles))
+                assert np.array_equal(mine, theirs), (frame, name)
+            shown.append(mirror.particles.x.to_numpy()[:sim.n])
+        sim.reset()
+        sim.advance(9)  # the first two frames without the mouse
+        assert not np.array_equal(np.sort(sim.particles.x.to_numpy()[:sim.n], axis=0), np.sort(shown[1], axis=0))
+        steps.child.kill()
+        with pytest.raises(stepping.SteppingFailed, match="stepping process was killed by signal 9"):
+            steps.submit({"steps": 1})
+            steps.collect()
+    finally:
+        steps.close()
+        sim.set("simulation.gravity", cfg.get("simulation.gravity"))
 
 
 # --- which renderer the window uses, and where it frames the scene ----------------------------------

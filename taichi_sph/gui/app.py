@@ -1,9 +1,10 @@
 """`taichi-sph view`: the frame loop of the live window.
 
-Each frame: read the keys, the panel and the mouse into one frame record; apply it to the simulation
-with replay.apply_frame (the same function a headless replay uses); draw the fluid and the mouse's
-ring; record the frame if asked; show it. The Scene is the one `run` builds from the same
-config, so the window shows the same physics as headless runs, whatever the solver.
+Each frame: read the keys, the panel and the mouse into one frame record; hand it to the stepping
+process, which applies it with replay.apply_frame (the same function a headless replay uses) while
+the window draws the state the last record left, with the mouse's ring; record the frame if asked;
+show it (gui/stepping.py). The Scene is the one `run` builds from the same config, so the window
+shows the same physics as headless runs, whatever the solver.
 """
 import contextlib
 import glob
@@ -21,7 +22,6 @@ from ..io import outdir
 from ..io.outdir import OutputDir
 from ..paths import REPO_ROOT
 from ..rendering.ggui import ParticleView, ensure_runtime_dir
-from ..simulation import Scene
 from .camera import OrbitCamera
 from .controls import PLACE, Panel, Requests, handle_keys, live_keys, next_color
 from .drawing import Chooser, drawings
@@ -29,7 +29,8 @@ from .overlay import Ring
 from .pacing import Pacer, SessionTiming
 from .pointer import Pointer
 from .recording import ScreenRecorder
-from ..replay import InputLog, apply_frame
+from . import stepping
+from ..replay import InputLog
 
 WINDOW_TITLE = "taichi-sph"
 
@@ -106,9 +107,11 @@ def view(cfg, arch: str, max_frames: int | None = None, save_state: str | None =
         for path in (save_state, record, record_input):  # listed now: the input log is written by a
             if path is not None:                         # plain open()
                 outdir.claim(path)
-        runtime.init(arch)
+        steps = stepping.start(arch)  # first: its start-up overlaps the window's
+        stack.callback(steps.close)
+        runtime.init(arch, threads=stepping.WINDOW_THREADS if steps.overlapped else None)
         ensure_runtime_dir()
-        app = App(cfg, max_frames=max_frames, save_state=save_state, record=record,
+        app = App(cfg, steps, max_frames=max_frames, save_state=save_state, record=record,
                   record_input=record_input, substeps=substeps)
         return app.run()
 
@@ -129,8 +132,9 @@ def _output_folders(outputs, overwrite: bool) -> list[OutputDir]:
 
 
 class App:
-    def __init__(self, cfg, max_frames=None, save_state=None, record=None, record_input=None,
+    def __init__(self, cfg, steps, max_frames=None, save_state=None, record=None, record_input=None,
                  substeps=None):
+        self.stepping = steps  # stepping.Process, or stepping.Serial
         self.width, self.height = cfg["render"]["width"], cfg["render"]["height"]
         try:
             self.window = ti.ui.Window(WINDOW_TITLE, (self.width, self.height), vsync=False,
@@ -151,12 +155,13 @@ class App:
             self.recorder.start(record, self.width, self.height)
         self.frames = self.last_steps = 0
         self.last_seconds = (0.0, 0.0)  # the last frame's stepping and drawing
+        self.drawing_seconds = self.waited = 0.0
 
     # --- scenes --------------------------------------------------------------------------------
     def load(self, cfg):
         self.cfg = cfg
         self.scene_name = cfg.name
-        self.sim = Scene(cfg)
+        self.sim = self.stepping.load(cfg)  # the Scene, or a Mirror of the other process's
         self.view = ParticleView(self.sim, self.width, self.height, cfg["render"]["color_by"])
         self._frame_scene()
         self.chooser = Chooser(drawings(self.view, cfg["render"]["renderer"]))
@@ -192,32 +197,66 @@ class App:
         from ..runner import StopRequests
 
         self.last = time.perf_counter()
+        failed = None
         with StopRequests() as stop:
             try:
                 while self.window.running and stop.signum is None and self.frame():
                     self.frames += 1
-                    self.timing.frame(self.last_steps, self.values["simulation.dt"], *self.last_seconds)
+                    self.timing.frame(self.last_steps, self.values["simulation.dt"], *self.last_seconds,
+                                      waiting=self.waited if self.stepping.overlapped else None)
                     if self.max_frames and self.frames >= self.max_frames:
                         break
             except Interrupted:
                 pass
+            except stepping.SteppingFailed as e:
+                failed = e
             finally:
                 stop.shield()
                 self.recorder.stop()
                 if self.input_log is not None:
                     self.input_log.close()
-                if self.save_state:
-                    files.write_npz(self.save_state, self.sim.state())
+                if failed is None:
+                    try:
+                        self._finish()
+                    except stepping.SteppingFailed as e:
+                        failed = e
         print(self.timing.summary(self.sim.n), file=sys.stderr)
         print(self.chooser.status(), file=sys.stderr)
+        if failed is not None:
+            print(f"error: {failed}", file=sys.stderr)
+            return failed.exit_code
         if stop.signum is not None:
             print("interrupted", file=sys.stderr)
             return 128 + stop.signum
         return 3 if self.diverged else 0
 
+    def _finish(self):
+        """The record in hand is stepped (its frame was shown and logged) and checked; the state saved."""
+        done = self.stepping.collect()
+        if done is not None:
+            self._check(done.stats)
+        if self.save_state:
+            files.write_npz(self.save_state, self.stepping.state())
+
     def frame(self) -> bool:
         """One frame; False when the window should close."""
         window = self.window
+        # The last frame's steps: overlapped, they ran while it was drawn; they pause a diverged
+        # scene before this frame's record is made.
+        started = time.perf_counter()
+        done = self.stepping.collect()
+        now = time.perf_counter()
+        self.waited = now - started
+        if done is None:  # the first frame of a scene
+            self.last_steps, self.last_seconds = 0, (0.0, 0.0)
+        else:
+            self._check(done.stats)
+            frame_seconds = now - self.last
+            self.pacer.update(done.steps, done.seconds, frame_seconds, self.values["simulation.dt"],
+                              running=not self.paused,
+                              drawing=frame_seconds - self.waited if self.stepping.overlapped else None)
+            self.last_steps, self.last_seconds = done.steps, (done.seconds, self.drawing_seconds)
+        self.last = now
         keys = [e.key for e in window.get_events(ti.ui.PRESS)]
         window.get_events(ti.ui.RELEASE)  # drop them: buttons and keys are polled
         req = Requests()
@@ -258,13 +297,9 @@ class App:
                             ("view", self._view_changes())):
             if value:
                 record[name] = value
-        started = time.perf_counter()
-        apply_frame(self.sim, record)
-        ti.sync()
-        step_seconds = time.perf_counter() - started
+        self.stepping.submit(record)  # overlapped: stepped while the last state is drawn
         if self.input_log is not None:
             self.input_log.write(record)
-        self._check()
 
         self.view.radius = self.base_radius * self.particle_scale
         drawing, drawn = self.chooser.next(self.view.style), time.perf_counter()
@@ -276,11 +311,8 @@ class App:
             self.panel.check_place(window.get_image_buffer_as_numpy())
         self.recorder.capture(window)
         window.show()
-        now = time.perf_counter()
-        self.chooser.took(now - drawn)
-
-        self.pacer.update(steps, step_seconds, now - self.last, dt, running=not self.paused)
-        self.last, self.last_steps, self.last_seconds = now, steps, (step_seconds, now - drawn)
+        self.drawing_seconds = time.perf_counter() - drawn
+        self.chooser.took(self.drawing_seconds)
         return True
 
     def _frame_scene(self):
@@ -297,8 +329,7 @@ class App:
         self.recorded_view.update(changed)
         return changed
 
-    def _check(self):
-        stats = self.sim.stats()
+    def _check(self, stats: dict):
         self.max_speed = stats["max_speed"]
         if stats["problem"] and not self.diverged:
             self.diverged, self.paused = True, True

@@ -12,7 +12,9 @@ forgiven, not caught up later. Fixed: exactly N per frame, for reproducible sess
 
 Where real time at TARGET_FPS does not fit, `shortfall()` says which part is short: stepping (the
 steps a TARGET_FPS frame of real time needs take longer than the frame), drawing (drawing and
-showing a frame, everything but the steps, does), or the two together, and by how much.
+showing a frame, everything but the steps, does), or the two together, and by how much. Where the
+steps run beside the drawing (gui/stepping.py), a frame takes the longer of the two, not their sum:
+the steps may fill a whole FLOOR_FPS frame, and only one of the two parts can be short.
 """
 import math
 import time
@@ -33,14 +35,18 @@ class Pacer:
         self.other_seconds = None  # running average: the frame but its steps (drawing, showing, panel)
         self.sim_rate = 0.0  # simulated seconds per wall second
         self.owed = 0.0  # simulated seconds real time is ahead of the fluid
+        self.overlapped = False  # the steps run beside the drawing
 
     def update(self, steps: int, step_seconds: float, frame_seconds: float, dt: float,
-               running: bool = True):
+               running: bool = True, drawing: float | None = None):
         """Learn from the frame just shown; choose the next frame's steps. `running`: False while
-        paused (real time owes nothing then)."""
+        paused (real time owes nothing then). `drawing`: where the steps ran beside the drawing,
+        the seconds the frame spent on everything else; None where it came after the steps."""
+        self.overlapped = drawing is not None
         if frame_seconds > 0:
             self.frame_seconds = _average(self.frame_seconds, frame_seconds)
-            self.other_seconds = _average(self.other_seconds, max(frame_seconds - step_seconds, 0.0))
+            other = drawing if self.overlapped else max(frame_seconds - step_seconds, 0.0)
+            self.other_seconds = _average(self.other_seconds, other)
             self.sim_rate = _average(self.sim_rate, steps * dt / frame_seconds)
         if steps > 0:
             self.step_seconds = _average(self.step_seconds, step_seconds / steps)
@@ -55,7 +61,7 @@ class Pacer:
         due = int(self.owed / dt + 1e-9)
         other = self.other_seconds
         # Slow motion: a FLOOR_FPS frame, and at least as long stepping as drawing.
-        budget = max(1.0 / FLOOR_FPS - other, other)
+        budget = max(1.0 / FLOOR_FPS - (0.0 if self.overlapped else other), other)
         affordable = max(1, int(budget / self.step_seconds))
         # Grow gently (one slow frame must not stall the window), shrink at once.
         self.steps = min(due, affordable, int(self.steps * 1.25) + 1, MAX_STEPS)
@@ -74,7 +80,7 @@ class Pacer:
         frame = 1.0 / TARGET_FPS
         stepping = self.step_seconds * frame / dt  # a TARGET_FPS frame's worth of real time
         drawing = self.other_seconds
-        if stepping + drawing <= frame:
+        if (max if self.overlapped else sum)((stepping, drawing)) <= frame:
             return None
         ms = lambda s: f"{1e3 * s:.1f}"  # noqa: E731
         # Short lines: the panel is narrow.
@@ -96,10 +102,14 @@ class SessionTiming:
 
     def __init__(self):
         self.frames, self.steps, self.sim_seconds, self.started = 0, 0, 0.0, None
-        self.stepping = self.drawing = 0.0
+        self.stepping = self.drawing = self.waiting = 0.0
+        self.overlapped = False
 
-    def frame(self, steps: int, dt: float, stepping: float = 0.0, drawing: float = 0.0):
-        """A frame shown: its steps, and the seconds it spent stepping and drawing (showing too)."""
+    def frame(self, steps: int, dt: float, stepping: float = 0.0, drawing: float = 0.0,
+              waiting: float | None = None):
+        """A frame shown: its steps, and the seconds it spent stepping and drawing (showing too);
+        where the steps ran beside the drawing, `waiting`: the seconds the window waited for them."""
+        self.overlapped = waiting is not None
         self.frames += 1
         if self.frames == self.SKIP:
             self.started = time.perf_counter()
@@ -108,16 +118,19 @@ class SessionTiming:
             self.sim_seconds += steps * dt
             self.stepping += stepping
             self.drawing += drawing
+            self.waiting += waiting or 0.0
 
     def summary(self, particles: int) -> str:
         counted = self.frames - self.SKIP
         if counted <= 0:
             return f"{self.frames} frames"
         wall = time.perf_counter() - self.started
-        return (f"{self.frames} frames; after the first {self.SKIP}: {counted / wall:.1f} FPS, "
+        ms = lambda seconds: f"{1e3 * seconds / counted:.1f} ms"  # noqa: E731
+        line = (f"{self.frames} frames; after the first {self.SKIP}: {counted / wall:.1f} FPS, "
                 f"{self.steps / counted:.1f} steps per frame, "
                 f"{particles * self.steps / wall / 1e6:.2f} M particle-steps/s, "
                 f"{self.sim_seconds / wall:.3g}x real time; "
-                f"per frame {1e3 * self.stepping / counted:.1f} ms stepping, "
-                f"{1e3 * self.drawing / counted:.1f} ms drawing, "
-                f"{1e3 * (wall - self.stepping - self.drawing) / counted:.1f} ms else")
+                f"per frame {ms(self.stepping)} stepping, {ms(self.drawing)} drawing")
+        if self.overlapped:  # the steps ran beside the rest
+            return line + f", {ms(self.waiting)} waiting for the steps, {ms(wall - self.drawing - self.waiting)} else"
+        return line + f", {ms(wall - self.stepping - self.drawing)} else"

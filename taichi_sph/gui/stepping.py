@@ -1,0 +1,304 @@
+"""Who steps the window's scene: a process of its own, beside the window's drawing, or (the serial
+loop) the window itself, before it draws.
+
+Taichi runs a process's kernels one after another, from the thread it was started on (measured: a
+Python thread stepping beside the drawing overlapped nothing), so the steps run beside the drawing
+only in another process. The window keeps everything a person touches (keys, panel, mouse, camera,
+drawing, recordings) and builds each frame's record as the input log writes it; the stepping
+process owns the Scene, applies each record with replay.apply_frame (as a replay does), and sends
+back the particles (positions, velocities, densities, pressures, in slot order), the statistics,
+time and step count, which the window copies into fields of its own (a `Mirror` of the scene) for
+the drawing. Frame k's record is sent before frame k - 1's state is drawn, so the two run at once;
+the mouse read in frame k acts on the steps drawn in frame k + 1.
+
+`TAICHI_SPH_WINDOW_LOOP=serial` steps in the window's process, before each frame is drawn (the
+loop as it was: for comparisons, and for what needs one process).
+"""
+import os
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from multiprocessing.connection import Connection
+from types import SimpleNamespace
+
+import numpy as np
+import taichi as ti
+
+from ..errors import RESOURCE_EXIT, UserError, is_allocation_failure, resource_text
+from ..replay import apply_frame
+
+# The stepping process's Taichi threads and the window's, on a 2-core machine: the steps take
+# both cores while the window waits for them, and the window's drawing, mostly GGUI's and
+# lavapipe's own threads, one. (Measured in benchmarks/window.py: see README, "The live window".)
+STEPPING_THREADS = None  # one per core
+WINDOW_THREADS = 1
+POLL_SECONDS = 0.05  # how often a wait for the stepping process checks that it still runs
+
+
+class SteppingFailed(Exception):
+    """The stepping process failed or ended: one error line, exit `exit_code`."""
+
+    def __init__(self, message: str, exit_code: int = 1):
+        self.exit_code = exit_code
+        super().__init__(message)
+
+
+@dataclass
+class Done:
+    """What a frame's record did: its steps, the seconds they took, the statistics after them."""
+    steps: int
+    seconds: float
+    stats: dict
+
+
+def start(arch: str):
+    """The window's stepping: a process beside it, unless TAICHI_SPH_WINDOW_LOOP=serial."""
+    if os.environ.get("TAICHI_SPH_WINDOW_LOOP", "overlapped") == "serial":
+        return Serial()
+    return Process(arch)
+
+
+class Serial:
+    """The Scene in the window's own process, each frame's steps taken before it is drawn."""
+
+    overlapped = False
+
+    def __init__(self):
+        self.sim, self.done = None, None
+
+    def load(self, cfg):
+        from ..simulation import Scene
+
+        self.sim, self.done = Scene(cfg), None
+        return self.sim
+
+    def submit(self, record: dict):
+        started = time.perf_counter()
+        apply_frame(self.sim, record)
+        ti.sync()
+        self.done = Done(record["steps"], time.perf_counter() - started, self.sim.stats())
+
+    def collect(self) -> Done | None:
+        done, self.done = self.done, None
+        return done
+
+    def state(self) -> dict:
+        return self.sim.state()
+
+    def close(self):
+        pass
+
+
+class Mirror:
+    """What the window reads of the scene the other process steps (the Scene's names): the config,
+    the particles as of the last frame collected, in fields of this process, their time and step."""
+
+    def __init__(self, cfg, info: dict):
+        from ..particles import Particles
+
+        self.config, self.dim = cfg, cfg.dim
+        self.particles = Particles(self.dim, info["capacity"])
+        self.live = info["live"]  # key: the value the scene started with
+        self.solver = SimpleNamespace(name=info["solver"])
+        self.emitters = SimpleNamespace(count=info["emitters"], enabled=info["enabled"])
+        self.n, self.time, self.step_count = info["n"], 0.0, 0
+        self.buffer = _buffer(self.particles)
+
+    def get(self, key: str):
+        return self.live[key]
+
+    def observe(self):
+        """Nothing to bring up to date: the density came with the positions."""
+
+    def take(self, info: dict):
+        """The state now in `buffer` (received with `info`) into the fields the drawing reads."""
+        self.particles.n[None] = self.n = info["n"]
+        _unpack(self.particles, self.buffer)
+        self.time, self.step_count = info["time"], info["step_count"]
+        self.emitters.enabled = info["enabled"]
+
+
+class Process:
+    """The Scene in a child process (`python -m taichi_sph.gui.stepping`), fed through a socket.
+    `submit` sends a frame's record and returns at once; `collect` waits for its steps."""
+
+    overlapped = True
+
+    def __init__(self, arch: str):
+        ours, theirs = socket.socketpair()
+        # A session of its own, as ffmpeg's: a Ctrl-C at the terminal reaches the window only, which
+        # finishes the frame in hand with it.
+        self.child = subprocess.Popen([sys.executable, "-m", "taichi_sph.gui.stepping", str(theirs.fileno()),
+                                       arch, str(STEPPING_THREADS or 0)],
+                                      pass_fds=(theirs.fileno(),), start_new_session=True)
+        theirs.close()
+        self.conn = Connection(ours.detach())
+        self.sim, self.pending = None, None  # the Mirror; the steps of the record in flight
+
+    def load(self, cfg):
+        self._send(("load", cfg))
+        info = self._receive()
+        self.sim = Mirror(cfg, info)
+        self._receive_state(info)
+        return self.sim
+
+    def submit(self, record: dict):
+        self._send(("frame", record))
+        self.pending = record["steps"]
+
+    def collect(self) -> Done | None:
+        if self.pending is None:
+            return None
+        info = self._receive()
+        self._receive_state(info)
+        steps, self.pending = self.pending, None
+        return Done(steps, info["seconds"], info["stats"])
+
+    def state(self) -> dict:
+        self._send(("state",))
+        return self._receive()
+
+    def close(self):
+        self.conn.close()  # the child's loop ends at end of input
+        try:
+            self.child.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            self.child.kill()
+            self.child.wait()
+
+    # --- the socket ------------------------------------------------------------------------------
+    def _send(self, message):
+        try:
+            self.conn.send(message)
+        except OSError:
+            raise self._ended() from None
+
+    def _receive(self):
+        try:
+            while not self.conn.poll(POLL_SECONDS):
+                if self.child.poll() is not None:
+                    raise self._ended()
+            reply = self.conn.recv()
+        except (OSError, EOFError):
+            raise self._ended() from None
+        if isinstance(reply, tuple) and reply and reply[0] == "failed":
+            raise SteppingFailed(reply[2], reply[1])
+        return reply
+
+    def _receive_state(self, info: dict):
+        try:
+            self.conn.recv_bytes_into(self.sim.buffer.reshape(-1))  # flat: it sizes a buffer by its rows
+        except (OSError, EOFError):
+            raise self._ended() from None
+        self.sim.take(info)
+
+    def _ended(self) -> SteppingFailed:
+        try:
+            code = self.child.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            code = None
+        how = ("is not answering" if code is None else f"was killed by signal {-code}" if code < 0
+               else f"exited with status {code}")
+        return SteppingFailed(f"the window's stepping process {how}; the session ends here "
+                              f"(TAICHI_SPH_WINDOW_LOOP=serial steps in the window's process)")
+
+
+# --- the particles, as they travel ---------------------------------------------------------------------
+def _buffer(particles) -> np.ndarray:
+    """A row per slot: x, v, density, pressure (what the drawing reads), float32."""
+    return np.zeros((particles.capacity, 2 * particles.dim + 2), np.float32)
+
+
+@ti.kernel
+def _pack(p: ti.template(), out: ti.types.ndarray()):
+    # One kernel, not a to_numpy per field: each launch costs about half a millisecond here.
+    for i in range(p.n[None]):
+        for a in ti.static(range(p.dim)):
+            out[i, a] = p.x[i][a]
+            out[i, p.dim + a] = p.v[i][a]
+        out[i, 2 * p.dim] = p.density[i]
+        out[i, 2 * p.dim + 1] = p.pressure[i]
+
+
+@ti.kernel
+def _unpack(p: ti.template(), rows: ti.types.ndarray()):
+    for i in range(p.n[None]):
+        for a in ti.static(range(p.dim)):
+            p.x[i][a] = rows[i, a]
+            p.v[i][a] = rows[i, p.dim + a]
+        p.density[i] = rows[i, 2 * p.dim]
+        p.pressure[i] = rows[i, 2 * p.dim + 1]
+
+
+# --- the child ----------------------------------------------------------------------------------------
+def _publish(conn, sim, buffer: np.ndarray, reply: dict):
+    """The reply, then the live slots' rows of `buffer` (_buffer), in slot order."""
+    count = sim.emitters.count
+    reply.update(n=sim.n, time=sim.time, step_count=sim.step_count,
+                 enabled=[int(e) for e in sim.emitters.enabled.to_numpy()[:count]] if count else [])
+    _pack(sim.particles, buffer)
+    conn.send(reply)
+    conn.send_bytes(buffer[:reply["n"]])
+
+
+def _serve(conn, arch: str, threads: int):
+    import contextlib
+    import io
+
+    from .. import runtime
+    from ..simulation import Scene
+
+    with contextlib.redirect_stderr(io.StringIO()):  # the window says it if the backend falls back
+        runtime.init(arch, threads=threads or None)
+    sim = None
+    while True:
+        try:
+            message = conn.recv()
+        except (EOFError, OSError):  # the window closed its end, or went away
+            return
+        what = message[0]
+        if what == "load":
+            sim = None  # the old scene's fields stay (Taichi frees none), but not its Python side
+            sim = Scene(message[1])
+            buffer = _buffer(sim.particles)
+            stats = sim.stats()
+            _publish(conn, sim, buffer, {"capacity": sim.particles.capacity, "solver": sim.solver.name,
+                                 "emitters": sim.emitters.count, "stats": stats,
+                                 "live": {key: sim.get(key) for key in sim.live}})
+        elif what == "frame":
+            started = time.perf_counter()
+            apply_frame(sim, message[1])
+            ti.sync()
+            seconds = time.perf_counter() - started
+            _publish(conn, sim, buffer, {"seconds": seconds, "stats": sim.stats()})
+        elif what == "state":
+            conn.send(sim.state())
+
+
+def main(argv: list[str]) -> int:
+    fd, arch, threads = int(argv[0]), argv[1], int(argv[2])
+    conn = Connection(fd)
+    try:
+        _serve(conn, arch, threads)
+    except (EOFError, BrokenPipeError, ConnectionResetError):
+        return 0  # the window went away
+    except Exception as e:  # noqa: BLE001 - said to the window, which ends with one error line
+        if isinstance(e, UserError):
+            failure = (e.exit_code, str(e))
+        elif isinstance(e, (OSError, MemoryError)) or is_allocation_failure(e):
+            failure = (RESOURCE_EXIT, resource_text(e if not isinstance(e, RuntimeError) else MemoryError()))
+        else:
+            failure = (1, f"the window's stepping process failed: {type(e).__name__}: "
+                          f"{str(e).splitlines()[0] if str(e) else ''}")
+        try:
+            conn.send(("failed", *failure))
+        except OSError:
+            pass
+        return failure[0]
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
