@@ -687,13 +687,14 @@ def test_a_dead_stepping_process_ends_the_window_with_one_error_line(tmp_path, c
 
     def frame():
         if app.frames == 2:
-            raise SteppingFailed("the window's stepping process was killed by signal 9; ...")
+            raise SteppingFailed("the window's stepping process was killed by SIGKILL: ...")
         return True
 
     app.frame, app.recorder = frame, SimpleNamespace(stop=lambda: closed.append(True))
     assert app.run() == 1
     errors = [line for line in capsys.readouterr().err.splitlines() if line.startswith("error:")]
-    assert errors == ["error: the window's stepping process was killed by signal 9; ..."]
+    assert errors == ["error: the window's stepping process was killed by SIGKILL: ...; --save-state wrote "
+                      "nothing (the state was the process's)"]
     assert closed == [True] and app.frames == 2  # the recordings closed, at the frames shown
     assert not (tmp_path / "state.npz").exists()  # no state to save: it died with the process
 

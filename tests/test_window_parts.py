@@ -315,7 +315,7 @@ def test_the_stepping_process_hands_each_frame_the_state_this_process_reaches(po
         sim.advance(9)  # the first two frames without the mouse
         assert not np.array_equal(np.sort(sim.particles.x.to_numpy()[:sim.n], axis=0), np.sort(shown[1], axis=0))
         steps.child.kill()
-        with pytest.raises(stepping.SteppingFailed, match="stepping process was killed by signal 9"):
+        with pytest.raises(stepping.SteppingFailed, match="stepping process was killed by SIGKILL"):
             steps.submit({"steps": 1})
             steps.collect()
     finally:

@@ -223,7 +223,8 @@ class App:
         print(self.timing.summary(self.sim.n), file=sys.stderr)
         print(self.chooser.status(), file=sys.stderr)
         if failed is not None:
-            print(f"error: {failed}", file=sys.stderr)
+            lost = "; --save-state wrote nothing (the state was the process's)" if self.save_state else ""
+            print(f"error: {failed}{lost}", file=sys.stderr)
             return failed.exit_code
         if stop.signum is not None:
             print("interrupted", file=sys.stderr)

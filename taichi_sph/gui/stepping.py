@@ -15,6 +15,7 @@ the mouse read in frame k acts on the steps drawn in frame k + 1.
 loop as it was: for comparisons, and for what needs one process).
 """
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -29,10 +30,13 @@ import taichi as ti
 from ..errors import RESOURCE_EXIT, UserError, is_allocation_failure, resource_text
 from ..replay import apply_frame
 
-# The stepping process's Taichi threads and the window's, on a 2-core machine: the steps take
-# both cores while the window waits for them, and the window's drawing, mostly GGUI's and
-# lavapipe's own threads, one. (Measured in benchmarks/window.py: see README, "The live window".)
-STEPPING_THREADS = None  # one per core
+# Taichi threads: the window's kernels (the software renderer's) on one core, the steps on the
+# rest, so that the two processes together ask for no more threads than there are cores. More
+# threads than cores cost both: a parallel loop waits for its slowest thread, and one thread
+# that is not running holds up the rest (measured on 2 cores shared with other work, the 2D demo
+# at 6 steps a frame, 4 rounds: 1 + 1 threads 1.4-1.9x the serial loop's FPS, 2 + 1 threads
+# 1.3-1.75x, below 1 + 1 in every round).
+STEPPING_THREADS = max(1, (os.cpu_count() or 2) - 1)
 WINDOW_THREADS = 1
 POLL_SECONDS = 0.05  # how often a wait for the stepping process checks that it still runs
 
@@ -131,7 +135,7 @@ class Process:
         # A session of its own, as ffmpeg's: a Ctrl-C at the terminal reaches the window only, which
         # finishes the frame in hand with it.
         self.child = subprocess.Popen([sys.executable, "-m", "taichi_sph.gui.stepping", str(theirs.fileno()),
-                                       arch, str(STEPPING_THREADS or 0)],
+                                       arch, str(STEPPING_THREADS)],
                                       pass_fds=(theirs.fileno(),), start_new_session=True)
         theirs.close()
         self.conn = Connection(ours.detach())
@@ -199,10 +203,10 @@ class Process:
             code = self.child.wait(timeout=5)
         except subprocess.TimeoutExpired:
             code = None
-        how = ("is not answering" if code is None else f"was killed by signal {-code}" if code < 0
-               else f"exited with status {code}")
-        return SteppingFailed(f"the window's stepping process {how}; the session ends here "
-                              f"(TAICHI_SPH_WINDOW_LOOP=serial steps in the window's process)")
+        how = ("is not answering" if code is None else f"was killed by {signal.Signals(-code).name}"
+               if code < 0 else f"exited with status {code}")
+        return SteppingFailed(f"the window's stepping process {how}: the window closes "
+                              f"(TAICHI_SPH_WINDOW_LOOP=serial steps in the window's own process)")
 
 
 # --- the particles, as they travel ---------------------------------------------------------------------
@@ -251,7 +255,7 @@ def _serve(conn, arch: str, threads: int):
     from ..simulation import Scene
 
     with contextlib.redirect_stderr(io.StringIO()):  # the window says it if the backend falls back
-        runtime.init(arch, threads=threads or None)
+        runtime.init(arch, threads=threads)
     sim = None
     while True:
         try:
@@ -260,13 +264,12 @@ def _serve(conn, arch: str, threads: int):
             return
         what = message[0]
         if what == "load":
-            sim = None  # the old scene's fields stay (Taichi frees none), but not its Python side
-            sim = Scene(message[1])
+            sim = Scene(message[1])  # a scene switched to: the last one's fields stay, as in one process
             buffer = _buffer(sim.particles)
-            stats = sim.stats()
+            sim.observe()  # the first frame draws the densities too
             _publish(conn, sim, buffer, {"capacity": sim.particles.capacity, "solver": sim.solver.name,
-                                 "emitters": sim.emitters.count, "stats": stats,
-                                 "live": {key: sim.get(key) for key in sim.live}})
+                                         "emitters": sim.emitters.count,
+                                         "live": {key: sim.get(key) for key in sim.live}})
         elif what == "frame":
             started = time.perf_counter()
             apply_frame(sim, message[1])
