@@ -41,7 +41,7 @@ class Pacer:
                running: bool = True, drawing: float | None = None):
         """Learn from the frame just shown; choose the next frame's steps. `running`: False while
         paused (real time owes nothing then). `drawing`: where the steps ran beside the drawing,
-        the seconds the frame spent on everything else; None where it came after the steps."""
+        the seconds of the frame not spent waiting for them; None where the drawing came after."""
         self.overlapped = drawing is not None
         if frame_seconds > 0:
             self.frame_seconds = _average(self.frame_seconds, frame_seconds)
@@ -132,5 +132,5 @@ class SessionTiming:
                 f"{self.sim_seconds / wall:.3g}x real time; "
                 f"per frame {ms(self.stepping)} stepping, {ms(self.drawing)} drawing")
         if self.overlapped:  # the steps ran beside the rest
-            return line + f", {ms(self.waiting)} waiting for the steps, {ms(wall - self.drawing - self.waiting)} else"
-        return line + f", {ms(wall - self.stepping - self.drawing)} else"
+            return f"{line}, {ms(self.waiting)} waiting for the steps, {ms(wall - self.drawing - self.waiting)} else"
+        return f"{line}, {ms(wall - self.stepping - self.drawing)} else"
