@@ -173,3 +173,45 @@ def test_muller03_pressure_is_linear_in_depth_down_to_the_floor(method):
     floor_row = y < spacing
     on_the_line = p[floor_row].mean() == pytest.approx(a + b * y[floor_row].mean(), rel=0.06)
     assert on_the_line == (method == "particles"), (p[floor_row].mean(), a + b * y[floor_row].mean())
+
+
+# pbf's resting tank in 3D on boundary particles (issue 6's target, issue 22): 12³ particles, 0.24 m
+# deep, settled 1 s and sampled 50 times over the next second, in one scene (one compile): first at
+# the defaults, then, reset, as the control at half the iterations.
+PBF_TANK = 0.24
+
+
+@pytest.fixture(scope="module")
+def pbf_tank_3d():
+    raw = scene(3, [{"lower": [0.0] * 3, "upper": [PBF_TANK] * 3}], fluid__spacing=0.02,
+                domain__upper=[PBF_TANK, 1.5 * PBF_TANK, PBF_TANK], boundary__method="particles",
+                simulation__solver="pbf")
+    return simulation(raw)
+
+
+def resting_errors(sim):
+    """Per sample over the second second: (mean density error, max density error, rms speed)."""
+    sim.advance_to(1.0)
+    rows = []
+    for k in range(50):
+        sim.advance_to(1.0 + (k + 1) / 50)
+        stats = sim.check()
+        speed = np.linalg.norm(sim.state()["v"], axis=1)
+        rows.append((stats["mean_density_error"], stats["max_density_error"], np.sqrt((speed ** 2).mean())))
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("iterations,holds", [(None, True), (2, False)], ids=["defaults", "control-2-iterations"])
+def test_pbf_keeps_a_3d_tank_at_rest_within_3_percent(pbf_tank_3d, iterations, holds):
+    # Issue 6: in a resting tank pbf keeps the mean density error (stats.csv's compression) under 1%
+    # and the max under 3%, and the tank is at rest. Measured at the defaults (5 iterations in 3D):
+    # max 2.0%, mean 0.31%, rms speed at most 0.053 √(gD); at 4 iterations 2.5%; before issue 22 (4
+    # iterations, the wall mirrored as fluid carrying λ_i: solvers/pbf.py) 3.2%, 0.58%, 0.12 √(gD).
+    # The control, at 2 iterations: max 5.9%, mean 1.0%.
+    sim = pbf_tank_3d
+    sim.reset()
+    sim.set("pbf.iterations", iterations or sim.config["pbf"]["iterations"])
+    errors = resting_errors(sim)
+    rest = errors[:, 2].max() < 0.08 * math.sqrt(9.81 * PBF_TANK)
+    within = errors[:, 0].max() < 0.01 and errors[:, 1].max() <= 0.03
+    assert (within and rest) == holds, errors.max(axis=0)

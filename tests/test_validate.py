@@ -52,9 +52,17 @@ EXPECTED = {
     # pbf and dfsph measured at a/20 and D/20 with boundary particles (`taichi-sph validate --quick`,
     # README, Validation): bounds are the measurement plus about 10%, so that a regression shows.
     "pbf": {
-        "front": 0.13,  # 0.121, shift +0.11: the front runs ahead; with the shift 0.047 (no-slip walls)
-        # Its pressure is a by-product (−ρ0 Σλ/Δt², the corrections' stand-in): layers 0.98-1.14 ρ0 g d.
-        "hydrostatic": 0.145,  # 0.130 at D/20
+        # Since issue 22 a wall pushes with its share of λ_i once, not mirrored (solvers/pbf.py; the
+        # 3D tank at rest stopped sloshing). Measured then (`taichi-sph validate --quick --solver pbf
+        # --boundary particles`): front 0.107, shift +0.09, with the shift 0.070 (mirrored: 0.121,
+        # +0.11, 0.047; no-slip walls); the release offset T0 = 0.09 leaves 0.070, past the 0.06 it met
+        # (at the edge) before.
+        "front": 0.13,
+        "release": 0.077,
+        # Its pressure is a by-product (−ρ0 Σλ/Δt², the corrections' stand-in): layers up to 1.185
+        # ρ0 g d at D/20, slope 1.13 (mirrored: 0.98-1.14, max error 0.130): with the wall pushing
+        # once, the floor's λ carries more of the column.
+        "hydrostatic": 0.205,
     },
     # flip measured at a/20 (`taichi-sph validate`): its front is converged in the resolution (0.312,
     # 0.311, 0.314 at a/20, a/40, a/80) and runs ahead of the experiment by a fitted shift of +0.28

@@ -162,8 +162,8 @@ PARAMS: list[Param] = [
       "against the no-slip wall velocity of Adami et al. 2012: 0 slips freely, 1 is a no-slip wall",
       lo=0.0, hi=1.0, live=True, slider=(0.0, 1.0)),
     # --- pbf: Position Based Fluids (Macklin & Müller 2013) ---------------------------------------
-    P("pbf.iterations", "int", 4, "density-constraint iterations per step", lo=1, hi=1000, live=True,
-      slider=(1, 20)),
+    P("pbf.iterations", "int", DERIVED, "density-constraint iterations per step; derived: 4 in 2D, 5 in 3D",
+      lo=1, hi=1000, live=True, slider=(1, 20)),
     P("pbf.relaxation", "float", 0.01,
       "ε in λ = −C/(Σ|∇C|² + ε), as a fraction of Σ|∇C|² in the rest lattice: softens the constraint "
       "of a particle with few neighbours", lo=0.0, lo_open=True, live=True, slider=(0.001, 1.0)),

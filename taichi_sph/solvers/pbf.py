@@ -27,11 +27,14 @@ Choices where the paper is silent:
   without subtracting two nearly equal f32 positions.
 - The pressure written out is the one the corrections stand for: Δp = −Δt² ∇p/ρ0 gives
   p_i = −ρ0 Σ_iterations λ_i / Δt².
-- Boundary particles (Akinci): they add to ρ_i and to ∇_i C_i, and push as a layer of fluid with the
-  particle's own λ_i would: Δp_i gains (Ψ_b/ρ0) 2 min(λ_i, 0) ∇W_ib. They only push, so fluid does not
-  hang from a wall. `boundary.friction` scales XSPH against them, which move at the no-slip v_b
-  (boundary/particles.py): XSPH is a velocity filter, not a viscosity, so this is a wall drag with no
-  analytic profile to meet.
+- Boundary particles (Akinci): they add to ρ_i and to ∇_i C_i, and have no constraint of their own
+  (λ_b = 0, as in Bender's PositionBasedDynamics): Δp_i gains (Ψ_b/ρ0) min(λ_i, 0) ∇W_ib, the wall's
+  share of λ_i ∇_i C_i. They only push, so fluid does not hang from a wall. Mirrored as fluid
+  carrying λ_i (2 min(λ_i, 0), before issue 22) the wall moved its neighbours twice that, and a 3D tank
+  at rest kept sloshing: 12³ particles, 0.24 m deep, over its second second, rms speed 0.12 √(gD)
+  and 3.2% compression at worst, now 0.04 √(gD) and 2.5% (2D, 40 deep: 2.7%, now 2.9%).
+  `boundary.friction` scales XSPH against them, which move at the no-slip v_b (boundary/particles.py):
+  XSPH is a velocity filter, not a viscosity, so this is a wall drag with no analytic profile to meet.
 - Vorticity confinement ε is in m/s (ω is in 1/s): derived as a small fraction of v_ref (pbf_spec.py).
 - Momentum: the corrections between fluid particles are pairwise antisymmetric ((λ_i + λ_j + s_corr)
   is symmetric, ∇W_ij antisymmetric), and so is XSPH (symmetric volumes); but the grid is built once
@@ -119,8 +122,8 @@ class PBF(DensityConstraint, Solver):
 
     @ti.func
     def _correction_done(self, i, s):
-        # Mirrored: the wall answers with λ_i, but only pushes (fluid does not stick to it).
-        self.dp[i] = s.dp + 2.0 * ti.min(self.lam[i], 0.0) * self.grad_b[i]
+        # The wall's share of λ_i ∇_i C_i (it has no λ of its own), and only a push (the docstring).
+        self.dp[i] = s.dp + ti.min(self.lam[i], 0.0) * self.grad_b[i]
 
     @ti.func
     def _vorticity_start(self, i):
