@@ -295,24 +295,25 @@ class FLIP(Solver):
     @ti.func
     def _push(self, rij, r2):
         """Half the shortfall of a pair closer than the gap, along x_i − x_j (0 for j = i, at r = 0)."""
-        r = ti.sqrt(r2)
-        return (0.5 * ti.max(self.gap - r, 0.0) / ti.max(r, 1e-30)) * rij
+        push = ti.Vector.zero(ti.f32, self.dim)
+        # Few pairs are closer than the gap (none in a rest lattice): a branch skips the square root
+        # and the division for the others.
+        if r2 < self.gap * self.gap:
+            r = ti.sqrt(r2)
+            push = (0.5 * ti.max(self.gap - r, 0.0) / ti.max(r, 1e-30)) * rij
+        return push
 
     @ti.func
     def _push_pair(self, i, j, rij, r2, s: ti.template()):
         self.density_pair(i, j, rij, r2, s)
-        # Few pairs are closer than the gap (none in a rest lattice): a branch skips the square
-        # root and the division for the others.
-        if r2 < self.gap * self.gap:
-            s.dp += self._push(rij, r2)
+        s.dp += self._push(rij, r2)
 
     @ti.func
     def _push_wall(self, i, b, rib, r2, s: ti.template()):
         # A boundary particle lies where the fluid's mirror image in the wall would (Δx/2 behind it):
         # it pushes as that image would, with the image's half of the move.
         self.boundary.density_wall(i, b, rib, r2, s)
-        if r2 < self.gap * self.gap:
-            s.dp += self._push(rib, r2)
+        s.dp += self._push(rib, r2)
 
     @ti.func
     def _push_done(self, i, s):
