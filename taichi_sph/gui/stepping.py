@@ -64,6 +64,15 @@ def start(arch: str):
     return Process(arch)
 
 
+def _step(sim, record: dict) -> tuple[float, dict]:
+    """A frame's record applied to the Scene, in either loop: the seconds its steps took, and the
+    statistics after them."""
+    started = time.perf_counter()
+    apply_frame(sim, record)
+    ti.sync()
+    return time.perf_counter() - started, sim.stats()
+
+
 class Serial:
     """The Scene in the window's own process, each frame's steps taken before it is drawn."""
 
@@ -79,10 +88,7 @@ class Serial:
         return self.sim
 
     def submit(self, record: dict):
-        started = time.perf_counter()
-        apply_frame(self.sim, record)
-        ti.sync()
-        self.done = Done(record["steps"], time.perf_counter() - started, self.sim.stats())
+        self.done = Done(record["steps"], *_step(self.sim, record))
 
     def collect(self) -> Done | None:
         done, self.done = self.done, None
@@ -271,11 +277,8 @@ def _serve(conn, arch: str, threads: int):
                                          "emitters": sim.emitters.count,
                                          "live": {key: sim.get(key) for key in sim.live}})
         elif what == "frame":
-            started = time.perf_counter()
-            apply_frame(sim, message[1])
-            ti.sync()
-            seconds = time.perf_counter() - started
-            _publish(conn, sim, buffer, {"seconds": seconds, "stats": sim.stats()})
+            seconds, stats = _step(sim, message[1])
+            _publish(conn, sim, buffer, {"seconds": seconds, "stats": stats})
         elif what == "state":
             conn.send(sim.state())
 
