@@ -439,25 +439,46 @@ class FLIP(Solver):
         return ti.min(ti.max(theta, THETA_MIN), 1.0)
 
     @ti.func
-    def sweep(self, colour: ti.template(), p: ti.template(), rhs: ti.template()):
-        # On a CPU one sweep over a few thousand cells costs less than waking the thread pool (4x
-        # faster serial, measured on 2 cores); a GPU runs it in parallel.
-        ti.loop_config(serialize=self.serial)
-        for k in range(self.fluid_count[colour]):
-            I = self.fluid_cells[colour, k]
-            off = 0.0  # air and solid cells hold p = 0
-            for a in ti.static(range(self.dim)):
-                e = ti.Vector(self.unit[a])
-                off += (p[I - e] + p[I + e]) / (self.dx[a] * self.dx[a])
-            diag = self.diag[I]
-            if diag > 0:
-                p[I] += SOR * ((rhs[I] + off) / diag - p[I])
+    def relax(self, colour: ti.template(), k, p: ti.template(), rhs: ti.template()):
+        """One SOR update of the k-th fluid cell of a colour."""
+        I = self.fluid_cells[colour, k]
+        off = 0.0  # air and solid cells hold p = 0
+        for a in ti.static(range(self.dim)):
+            e = ti.Vector(self.unit[a])
+            off += (p[I - e] + p[I + e]) / (self.dx[a] * self.dx[a])
+        diag = self.diag[I]
+        if diag > 0:
+            p[I] += SOR * ((rhs[I] + off) / diag - p[I])
 
     @ti.kernel
     def _sweeps(self, p: ti.template(), rhs: ti.template()):
+        # A GPU: each colour's cells in parallel, SWEEPS_PER_LAUNCH red-black sweeps a launch.
         for _ in ti.static(range(SWEEPS_PER_LAUNCH)):
-            self.sweep(0, p, rhs)
-            self.sweep(1, p, rhs)
+            for colour in ti.static(range(2)):
+                for k in range(self.fluid_count[colour]):
+                    self.relax(colour, k, p, rhs)
+
+    @ti.kernel
+    def _serial_sweeps(self, p: ti.template(), rhs: ti.template(), sweeps: ti.i32):
+        # A CPU: one sweep over a few thousand cells costs less than waking the thread pool (4x faster
+        # serial, measured on 2 cores), so every sweep runs in one serial loop: one task to compile
+        # and one launch, where the unrolled form compiles 2 SWEEPS_PER_LAUNCH tasks (1.3 s of a 2D
+        # scene's 6 s compile, twice that in 3D). The cells are visited in the same order.
+        ti.loop_config(serialize=True)
+        for _ in range(sweeps):
+            for colour in ti.static(range(2)):
+                for k in range(self.fluid_count[colour]):
+                    self.relax(colour, k, p, rhs)
+
+    def solve(self, p, rhs, sweeps: int):
+        """`sweeps` red-black sweeps of p, rounded up to whole launches of SWEEPS_PER_LAUNCH on every
+        backend (so that a CPU and a GPU take the same sweeps)."""
+        launches = max(1, math.ceil(sweeps / SWEEPS_PER_LAUNCH))
+        if self.serial:
+            self._serial_sweeps(p, rhs, launches * SWEEPS_PER_LAUNCH)
+        else:
+            for _ in range(launches):
+                self._sweeps(p, rhs)
 
     @ti.func
     def face_gradient(self, p: ti.template(), I, a: ti.template()):
@@ -569,9 +590,8 @@ class FLIP(Solver):
         # rest is not set moving by the solve's residual.
         sweeps = int(self.iterations[None]) * (COLD_START if self._cold else 1)
         self._cold = False
-        for _ in range(max(1, math.ceil(sweeps / SWEEPS_PER_LAUNCH))):
-            self._sweeps(self.pressure, self.rhs)
-        self._sweeps(self.spread, self.rhs_spread)  # a local source: one launch's sweeps resolve it
+        self.solve(self.pressure, self.rhs, sweeps)
+        self.solve(self.spread, self.rhs_spread, SWEEPS_PER_LAUNCH)  # a local source: these resolve it
         self._to_particles()
 
     def reset(self):
