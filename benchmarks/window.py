@@ -6,7 +6,8 @@
 Each row is `taichi-sph view CONFIG --max-frames N` in a private Xvfb (with Mesa's lavapipe for
 GGUI), as a person would run it; the figures are the averages `view` prints on exit (after its first
 10 frames, which compile). Rows: `2d` the demo (configs/dam_break_2d.toml, flip, 10k particles),
-`3d-flip` configs/dam_break_3d.toml with simulation.solver = "flip" (30k). `--reference REV` runs
+`3d-flip` configs/dam_break_3d.toml with simulation.solver = "flip" (30k), `3d-flip-surface` the same
+drawn as the water's surface (render.style = "surface", what W switches to). `--reference REV` runs
 each row also from the tree at git revision REV (extracted to a temporary folder, imported first),
 alternating with the current tree, so that both see the same load: on a shared machine only
 interleaved runs compare. `--serial` runs each row also with TAICHI_SPH_WINDOW_LOOP=serial (the
@@ -29,6 +30,7 @@ ROOT = Path(__file__).resolve().parent.parent
 ROWS = {  # name: (config, --set overrides)
     "2d": ("configs/dam_break_2d.toml", []),
     "3d-flip": ("configs/dam_break_3d.toml", ['simulation.solver="flip"']),
+    "3d-flip-surface": ("configs/dam_break_3d.toml", ['simulation.solver="flip"', 'render.style="surface"']),
 }
 SUMMARY = re.compile(r"(?P<frames>\d+) frames; after the first \d+: (?P<fps>[\d.]+) FPS, "
                      r"(?P<steps>[\d.]+) steps per frame, (?P<msteps>[\d.]+) M particle-steps/s, "

@@ -462,6 +462,8 @@ def test_a_frame_drawn_over_the_last_one_is_the_frame_drawn_afresh(dim):
         if frame == 2:
             shown.view.fit(0.0, 0.7) if dim == 2 else shown.view.orbit(30.0, 20.0)
         shown.draw()
+        if frame == 0:
+            continue  # its first frame is drawn afresh (each renderer compiles its kernels: seconds)
         afresh = SoftwareRenderer(sim, 320, 180, "none", view=shown.view)
         afresh.draw()
         np.testing.assert_array_equal(shown.to_display(), afresh.to_display(),
