@@ -124,7 +124,7 @@ class SoftwareRenderer:
             mvp, far, focal = self._camera()
             self.sphere_radius[None] = self.view.radius
             self._project(mvp, focal)
-            self._tiles(far)
+            self._tiles(far, spheres=self.view.style != "surface")
             if self.view.style == "surface":
                 self._draw_surface(far, focal)
                 self.changed.fill(1)  # as in 2D
@@ -196,8 +196,9 @@ class SoftwareRenderer:
         self.rgb[col, self.height - 1 - row] = packed
 
     # --- tiles ---------------------------------------------------------------------------------
-    def _tiles(self, far: float):
-        """Depth and owner of every pixel, then its colour. On a CPU: bin the particles to tiles and
+    def _tiles(self, far: float, spheres: bool = True):
+        """Depth and owner of every pixel, then its colour (`spheres` False: the background alone,
+        where the surface style colours the particles' pixels itself). On a CPU: bin the particles to tiles and
         draw each tile in one thread. On a GPU, thousands of threads want work and atomics are cheap:
         every particle splats its own footprint, with atomics per pixel (one thread per tile also
         lost fragments of tiles holding thousands of particles on lavapipe's Vulkan)."""
@@ -209,12 +210,12 @@ class SoftwareRenderer:
             self._bin_fill(self.bins)
             # The surface style is drawn whole, all of it after the tiles.
             signature = self._signature()
-            self._draw_tiles(self.bins, far, signature != self.signature or self.view.style == "surface")
+            self._draw_tiles(self.bins, far, signature != self.signature or self.view.style == "surface", spheres)
             self.signature = signature
         else:
             self._splat_depth(far)
             self._splat_owner(far)
-            self._compose()
+            self._compose(spheres)
 
     @ti.kernel
     def _splat_depth(self, far: ti.f32):
@@ -334,7 +335,7 @@ class SoftwareRenderer:
                 tuple(np.ravel(cam.get_projection_matrix(self.width / self.height)).tolist()))
 
     @ti.kernel
-    def _draw_tiles(self, bins: ti.template(), far: ti.f32, everything: ti.i32):
+    def _draw_tiles(self, bins: ti.template(), far: ti.f32, everything: ti.i32, spheres: ti.template()):
         # A tile's cost varies with its particles: hand them out one by one, not in even shares.
         ti.loop_config(block_dim=1)
         for t in range(self.tiles):
@@ -394,17 +395,19 @@ class SoftwareRenderer:
             # Coloured while the tile's pixels are in cache; an empty tile is only background.
             for row in range(row0, row1):
                 for col in range(col0, col1):
-                    self._compose_pixel(row, col)
+                    self._compose_pixel(row, col, spheres)
 
     @ti.kernel
-    def _compose(self):
+    def _compose(self, spheres: ti.template()):
         for row, col in self.owner:
-            self._compose_pixel(row, col)
+            self._compose_pixel(row, col, spheres)
 
     @ti.func
-    def _compose_pixel(self, row, col):
+    def _compose_pixel(self, row, col, spheres: ti.template()):
         i = self.owner[row, col]
-        if i < 0:
+        # Without spheres (the surface style, which shades the particles' pixels over this), the
+        # background everywhere, sparing the spheres' shading.
+        if i < 0 or ti.static(not spheres):
             self._store(row, col, ti.u32(BACKGROUND_PACKED))
         elif ti.static(self.dim == 2):  # a disc is flat: its colour packed once (_project_2d)
             self._store(row, col, self.packed[i])
@@ -514,7 +517,7 @@ class SoftwareRenderer:
             h, w = self.height, self.width
             cells = (-(-h // THICK_CELL), -(-w // THICK_CELL))
             self.surface = {"z": ti.field(ti.f32, (h, w)), "z2": ti.field(ti.f32, (h, w)),
-                            "splat": ti.field(ti.f32, cells), "thick": ti.field(ti.f32, cells)}
+                            "splat": ti.field(ti.f32, cells), "through": ti.Vector.field(3, ti.f32, cells)}
         f = self.surface
         eye = np.array(self.view.camera.curr_position.to_numpy(), float)
         centre = 0.5 * (np.array(self.view.lower) + np.array(self.view.upper))
@@ -522,11 +525,11 @@ class SoftwareRenderer:
         reach = max(2, int(round(SMOOTHING * radius_px)))  # a sphere's radius on screen, mid-container
         self._linear_depth(f["z"], far)
         self._thickness(f["splat"])
-        self._blur_cells(f["splat"], f["thick"])
+        self._through(f["splat"], f["through"])
         self._bilateral(f["z"], f["z2"], 1, 0, reach)
         self._bilateral(f["z2"], f["z"], 0, 1, reach)
         v_ref = reference_speed(self.view.sim.config)
-        self._shade_surface(f["z"], f["thick"], focal, v_ref, self.foam)
+        self._shade_surface(f["z"], f["through"], focal, v_ref, self.foam)
 
     @ti.kernel
     def _linear_depth(self, z: ti.template(), far: ti.f32):
@@ -547,15 +550,17 @@ class SoftwareRenderer:
                 ti.atomic_add(thick[ti.cast(s[1], ti.i32) // THICK_CELL, ti.cast(s[0], ti.i32) // THICK_CELL], share)
 
     @ti.kernel
-    def _blur_cells(self, src: ti.template(), dst: ti.template()):
-        """The thickness splat (one cell per sphere) spread over each cell's 3 × 3 neighbourhood."""
-        for r, c in src:
+    def _through(self, thick: ti.template(), through: ti.template()):
+        """The share of the background that shows through each cell: the thickness splat (one cell
+        per sphere) spread over the cell's 3 × 3 neighbourhood, absorbed (once per cell, not pixel)."""
+        for r, c in thick:
             t, cells = 0.0, 0.0
             for a, b in ti.ndrange((-1, 2), (-1, 2)):
-                if 0 <= r + a < src.shape[0] and 0 <= c + b < src.shape[1]:
-                    t += src[r + a, c + b]
+                if 0 <= r + a < thick.shape[0] and 0 <= c + b < thick.shape[1]:
+                    t += thick[r + a, c + b]
                     cells += 1.0
-            dst[r, c] = t / cells
+            # At most CLEAR of the background shows through: a thin sheet still reads as water.
+            through[r, c] = CLEAR * ti.exp(-ti.Vector(ABSORPTION) * (t / cells))
 
     @ti.kernel
     def _bilateral(self, src: ti.template(), dst: ti.template(), dr: ti.i32, dc: ti.i32, reach: ti.i32):
@@ -604,7 +609,7 @@ class SoftwareRenderer:
         return d
 
     @ti.kernel
-    def _shade_surface(self, z: ti.template(), thick: ti.template(), focal: ti.f32, v_ref: ti.f32,
+    def _shade_surface(self, z: ti.template(), through: ti.template(), focal: ti.f32, v_ref: ti.f32,
                        foam_max: ti.f32):
         light, half = ti.Vector(LIGHT), ti.Vector(HALFWAY)
         for row, col in z:
@@ -622,11 +627,10 @@ class SoftwareRenderer:
                 fresnel = 0.02 + 0.98 * (1.0 - cos) ** 5
                 reflected = 2.0 * n.dot(eye) * n - eye
                 sky = ti.Vector(HORIZON) + (ti.Vector(ZENITH) - ti.Vector(HORIZON)) * ti.max(reflected[1], 0.0)
-                # At most CLEAR of the background shows through: a thin sheet still reads as water.
-                through = CLEAR * ti.exp(-ti.Vector(ABSORPTION) * thick[row // THICK_CELL, col // THICK_CELL])
                 i = self.owner[row, col]
                 tint = ti.Vector(WATER_DEEP) * (0.6 + 0.4 * self.view.color[i])  # keeps color_by visible
-                water = tint * (1.0 - through) + ti.Vector(BACKGROUND) * through
+                clear = through[row // THICK_CELL, col // THICK_CELL]
+                water = tint * (1.0 - clear) + ti.Vector(BACKGROUND) * clear
                 c = water * (1.0 - fresnel) + sky * fresnel
                 c += SURFACE_SPECULAR * ti.max(n.dot(half), 0.0) ** 64 + 0.15 * ti.max(n.dot(light), 0.0) * tint
                 # Foam where the flow breaks: on particles both fast and aerated (under-dense), as a
