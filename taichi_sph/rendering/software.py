@@ -84,7 +84,7 @@ class SoftwareRenderer:
         self.last_count = ti.field(ti.i32, self.tiles)
         self.last_count.fill(-1)
         self.changed = ti.field(ti.i32, self.tiles)  # drawn since the last to_display
-        self.changed.fill(1)
+        self.whole = True  # every pixel may have changed since the last to_display
         self.signature = None
         self.bins = ti.field(ti.i32, 4 * self.particles.capacity)  # particle slots, tile after tile
         self.edges = view.box.shape[0] // 2
@@ -113,7 +113,7 @@ class SoftwareRenderer:
         if self.dim == 2:
             if self.view.style == "surface":
                 self.water_2d().draw()
-                self.changed.fill(1)  # it draws every pixel, not tile by tile: to_display copies all
+                self.whole = True  # it draws every pixel, not tile by tile
             else:
                 self._project_2d(self.view.radius * self.height)
                 self._tiles(0.0)
@@ -127,7 +127,7 @@ class SoftwareRenderer:
             self._tiles(far, spheres=self.view.style != "surface")
             if self.view.style == "surface":
                 self._draw_surface(far, focal)
-                self.changed.fill(1)  # as in 2D
+                self.whole = True  # as in 2D
             if self.triangles:
                 eye = self.view.camera.curr_position.to_numpy().tolist()
                 self._solid_depth_pass(mvp, far)
@@ -151,15 +151,27 @@ class SoftwareRenderer:
         around, set_image crashed on the CPU backend.)"""
         if self.display is None:
             self.display = np.zeros((self.width, self.height), np.uint32)
-        self._to_display(self.display)
+        if self.whole or not self.tiled:
+            self._copy_whole(self.display)
+        else:
+            self._copy_changed(self.display)
+        self.whole = False
         return self.display
 
     @ti.kernel
-    def _to_display(self, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
+    def _copy_whole(self, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
+        # One loop over the pixels: 4x faster than tile by tile (short rows) where all changed.
+        for x, y in self.rgb:
+            out[x, y] = self.rgb[x, y]
+        for t in self.changed:
+            self.changed[t] = 0
+
+    @ti.kernel
+    def _copy_changed(self, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
         # On a CPU, the tiles drawn since the last copy (the others are as they were there too).
         ti.loop_config(block_dim=1)
         for t in range(self.tiles):
-            if self.changed[t] or ti.static(not self.tiled):
+            if self.changed[t]:
                 self.changed[t] = 0
                 ty, tx = t // self.tiles_x, t % self.tiles_x
                 y1 = self.height - ty * TILE
@@ -198,8 +210,8 @@ class SoftwareRenderer:
     # --- tiles ---------------------------------------------------------------------------------
     def _tiles(self, far: float, spheres: bool = True):
         """Depth and owner of every pixel, then its colour (`spheres` False: the background alone,
-        where the surface style colours the particles' pixels itself). On a CPU: bin the particles to tiles and
-        draw each tile in one thread. On a GPU, thousands of threads want work and atomics are cheap:
+        where the surface style colours the particles' pixels itself). On a CPU: bin the particles
+        to tiles and draw each tile in one thread. On a GPU, thousands of threads want work and atomics are cheap:
         every particle splats its own footprint, with atomics per pixel (one thread per tile also
         lost fragments of tiles holding thousands of particles on lavapipe's Vulkan)."""
         if self.tiled:
@@ -210,8 +222,10 @@ class SoftwareRenderer:
             self._bin_fill(self.bins)
             # The surface style is drawn whole, all of it after the tiles.
             signature = self._signature()
-            self._draw_tiles(self.bins, far, signature != self.signature or self.view.style == "surface", spheres)
+            everything = signature != self.signature or self.view.style == "surface"
+            self._draw_tiles(self.bins, far, everything, spheres)
             self.signature = signature
+            self.whole |= everything
         else:
             self._splat_depth(far)
             self._splat_owner(far)
