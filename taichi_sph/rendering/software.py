@@ -211,9 +211,10 @@ class SoftwareRenderer:
     def _tiles(self, far: float, spheres: bool = True):
         """Depth and owner of every pixel, then its colour (`spheres` False: the background alone,
         where the surface style colours the particles' pixels itself). On a CPU: bin the particles
-        to tiles and draw each tile in one thread. On a GPU, thousands of threads want work and atomics are cheap:
-        every particle splats its own footprint, with atomics per pixel (one thread per tile also
-        lost fragments of tiles holding thousands of particles on lavapipe's Vulkan)."""
+        to tiles and draw each tile in one thread. On a GPU, thousands of threads want work and
+        atomics are cheap: every particle splats its own footprint, with atomics per pixel (one
+        thread per tile also lost fragments of tiles holding thousands of particles on lavapipe's
+        Vulkan)."""
         if self.tiled:
             self._bin_count()
             total = int(self.tile_start[self.tiles])

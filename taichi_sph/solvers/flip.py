@@ -111,7 +111,7 @@ from .base import Solver
 
 AIR, FLUID, SOLID = 0, 1, 2
 SOR = 1.9  # over-relaxation of Gauss–Seidel; 1.9 converges a 70-cell column ~5x faster than 1.0
-SWEEPS_PER_LAUNCH = 8  # red-black sweeps unrolled in one kernel: fewer launches, bounded compile time
+SWEEPS_PER_LAUNCH = 8  # red-black sweeps a GPU launch (unrolled); the sweeps are whole launches
 DEAD_BAND = 0.002  # compression below this is not pushed back by the drift compensation (see above)
 SWELL_BAND = 0.08  # an inner cell's particles this far below ρ0 on average are drawn together (see above)
 COLD_START = 8  # times the sweeps, in the first step after a reset
@@ -439,24 +439,24 @@ class FLIP(Solver):
         return ti.min(ti.max(theta, THETA_MIN), 1.0)
 
     @ti.func
-    def relax(self, colour: ti.template(), k, p: ti.template(), rhs: ti.template()):
-        """One SOR update of the k-th fluid cell of a colour."""
-        I = self.fluid_cells[colour, k]
-        off = 0.0  # air and solid cells hold p = 0
-        for a in ti.static(range(self.dim)):
-            e = ti.Vector(self.unit[a])
-            off += (p[I - e] + p[I + e]) / (self.dx[a] * self.dx[a])
-        diag = self.diag[I]
-        if diag > 0:
-            p[I] += SOR * ((rhs[I] + off) / diag - p[I])
+    def sweep(self, p: ti.template(), rhs: ti.template()):
+        """One red-black SOR sweep: the fluid cells of one colour, then of the other."""
+        for colour in ti.static(range(2)):
+            for k in range(self.fluid_count[colour]):
+                I = self.fluid_cells[colour, k]
+                off = 0.0  # air and solid cells hold p = 0
+                for a in ti.static(range(self.dim)):
+                    e = ti.Vector(self.unit[a])
+                    off += (p[I - e] + p[I + e]) / (self.dx[a] * self.dx[a])
+                diag = self.diag[I]
+                if diag > 0:
+                    p[I] += SOR * ((rhs[I] + off) / diag - p[I])
 
     @ti.kernel
     def _sweeps(self, p: ti.template(), rhs: ti.template()):
-        # A GPU: each colour's cells in parallel, SWEEPS_PER_LAUNCH red-black sweeps a launch.
+        # A GPU: each colour's cells in parallel, SWEEPS_PER_LAUNCH sweeps unrolled in a launch.
         for _ in ti.static(range(SWEEPS_PER_LAUNCH)):
-            for colour in ti.static(range(2)):
-                for k in range(self.fluid_count[colour]):
-                    self.relax(colour, k, p, rhs)
+            self.sweep(p, rhs)
 
     @ti.kernel
     def _serial_sweeps(self, p: ti.template(), rhs: ti.template(), sweeps: ti.i32):
@@ -466,9 +466,7 @@ class FLIP(Solver):
         # scene's 6 s compile, twice that in 3D). The cells are visited in the same order.
         ti.loop_config(serialize=True)
         for _ in range(sweeps):
-            for colour in ti.static(range(2)):
-                for k in range(self.fluid_count[colour]):
-                    self.relax(colour, k, p, rhs)
+            self.sweep(p, rhs)
 
     def solve(self, p, rhs, sweeps: int):
         """`sweeps` red-black sweeps of p, rounded up to whole launches of SWEEPS_PER_LAUNCH on every
