@@ -64,13 +64,13 @@ EXPECTED = {
         # once, the floor's λ carries more of the column.
         "hydrostatic": 0.205,
     },
-    # flip measured at a/20 (`taichi-sph validate`): its front is converged in the resolution (0.312,
-    # 0.311, 0.314 at a/20, a/40, a/80) and runs ahead of the experiment by a fitted shift of +0.28
-    # to +0.29 (with it 0.035-0.041), 12% fast (dZ/dT 1.28): the converged 2D, inviscid, free-slip
+    # flip measured (`taichi-sph validate`, media/validation): its front is converged in the resolution
+    # (0.336, 0.331, 0.321 at a/20, a/40, a/80) and runs ahead of the experiment by a fitted shift of
+    # +0.29 to +0.31 (with it 0.035-0.041), 12% fast (dZ/dT 1.28): the converged 2D, inviscid, free-slip
     # front against what the experiment has and the model lacks (README, Validation). The tank meets
     # the physical 2% (0.0000 at D/20, D/40 and D/80, on grids off the lattice too: tests/test_flip.py).
     "flip": {
-        "front": 0.35,  # 0.312
+        "front": 0.35,  # 0.336 (0.312 before issue 20's separation)
         "front_speed": 0.15,  # 0.12
     },
     "dfsph": {
