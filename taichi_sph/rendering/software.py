@@ -126,8 +126,7 @@ class SoftwareRenderer:
             self._project(mvp, focal)
             self._tiles(far, spheres=self.view.style != "surface")
             if self.view.style == "surface":
-                self._draw_surface(far, focal)
-                self.whole = True  # as in 2D
+                self._draw_surface(far, focal)  # _tiles drew every tile for it: the frame is whole
             if self.triangles:
                 eye = self.view.camera.curr_position.to_numpy().tolist()
                 self._solid_depth_pass(mvp, far)
