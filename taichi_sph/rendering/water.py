@@ -95,6 +95,9 @@ class Water2D:
         for I in ti.grouped(self.acc):
             self.acc[I] = ti.Vector.zero(ti.f32, 6)
         origin, lim = ti.Vector(self.origin), ti.Vector(self.nodes) - 3
+        # Serial on a CPU, where the adds then need no atomics: 5x faster on one thread, and faster
+        # than two threads' atomics (flip's scatter to its grid does the same).
+        ti.loop_config(serialize=self.renderer.tiled)
         for i in range(self.particles.n[None]):
             g = (self.particles.x[i] - origin) / self.cell
             base = ti.cast(ti.floor(g - 0.5), ti.i32)
