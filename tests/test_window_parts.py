@@ -193,6 +193,50 @@ def test_auto_steps_keep_real_time_where_they_can_and_never_run_ahead_of_it():
     assert run_pacer(pacing.Pacer(7), 1e-6, 0.2, dt) == 7
 
 
+def test_the_first_frames_compile_and_do_not_set_the_pace():
+    """The first frame that steps compiles the kernels (0.7 s stepping, 0.5 s drawing here); from
+    the frames after it the window keeps real time at once."""
+    pacer, dt, step, draw = pacing.Pacer(), 0.007, 0.004, 0.029
+    pacer.update(1, 0.7, 0.7, dt, drawing=0.5)
+    simulated = wall = 0.0
+    for k in range(40):
+        steps = pacer.steps
+        frame = max(steps * step, draw)
+        pacer.update(steps, steps * step, frame, dt, drawing=draw)
+        if k >= 5:
+            simulated, wall = simulated + steps * dt, wall + frame
+    assert simulated / wall == pytest.approx(1.0, abs=0.02)
+    # The control: the compiling frame averaged in as any other holds the steps down for long.
+    slow = pacing.Pacer()
+    slow.warm = True
+    slow.update(1, 0.7, 0.7, dt, drawing=0.5)
+    for _ in range(5):
+        slow.update(slow.steps, slow.steps * step, draw, dt, drawing=draw)
+    assert slow.steps <= 2
+
+
+def test_a_slow_frame_now_and_then_is_caught_up_not_lost(monkeypatch):
+    """The window's frames are not even (an X server stall, a collection): every 10th frame here
+    takes 2.5x as long. The machine can keep real time, so the debt of a slow frame is stepped
+    over the next frames; it is forgiven only beyond CATCH_UP frames' worth (measured in the demo's
+    window before: 0.95x real time at 33 FPS)."""
+    def jittered(pacer, frames=600, dt=0.007, step=0.004, draw=0.029):
+        simulated = wall = 0.0
+        for k in range(frames):
+            steps = pacer.steps
+            drawing = draw * (2.5 if k % 10 == 9 else 1.0)
+            frame = max(steps * step, drawing)
+            pacer.update(steps, steps * step, frame, dt, drawing=drawing)
+            if k >= 100:
+                simulated, wall = simulated + steps * dt, wall + frame
+        return simulated / wall
+
+    assert jittered(pacing.Pacer()) == pytest.approx(1.0, abs=0.005)  # never ahead of real time either
+    # The control: forgiving every frame's shortfall at once loses the slow frames' time.
+    monkeypatch.setattr(pacing, "CATCH_UP", 0)
+    assert jittered(pacing.Pacer()) < 0.97
+
+
 # --- input recordings: bad ones are one error line, exit 2 ----------------------------------------------
 @pytest.fixture
 def tank_file(tmp_path):

@@ -7,8 +7,11 @@ rest (so a step longer than a frame is taken every other frame, and the fluid ne
 real time). Where the machine cannot keep real time at TARGET_FPS, real time is kept down to
 FLOOR_FPS; below that the fluid goes in slow motion instead, each frame stepping to fill a
 FLOOR_FPS frame, and at least as long as it draws (where drawing alone takes most of a frame, as
-with software Vulkan and a big 3D scene, the fluid still moves). What is owed in slow motion is
-forgiven, not caught up later. Fixed: exactly N per frame, for reproducible sessions and tests.
+with software Vulkan and a big 3D scene, the fluid still moves). A debt of up to CATCH_UP frames'
+steps is carried, so a frame that comes late now and then (an X server's stall) is caught up over
+the next ones; beyond that, in slow motion, what is owed is forgiven, not caught up later (forgiving
+every late frame at once held the demo's window at 0.95x real time). Fixed: exactly N per frame, for
+reproducible sessions and tests.
 
 Where real time at TARGET_FPS does not fit, `shortfall()` says which part is short: stepping (the
 steps a TARGET_FPS frame of real time needs take longer than the frame), drawing (drawing and
@@ -22,6 +25,7 @@ import time
 TARGET_FPS = 60.0
 FLOOR_FPS = 30.0
 MAX_STEPS = 500
+CATCH_UP = 2  # frames of affordable steps that a debt may hold: one slow frame is caught up, not lost
 SMOOTHING = 0.15  # weight of the newest frame in the running averages
 
 
@@ -36,6 +40,7 @@ class Pacer:
         self.sim_rate = 0.0  # simulated seconds per wall second
         self.owed = 0.0  # simulated seconds real time is ahead of the fluid
         self.overlapped = False  # the steps run beside the drawing
+        self.warm = False  # past the first frame that stepped (which compiled)
 
     def update(self, steps: int, step_seconds: float, frame_seconds: float, dt: float,
                running: bool = True, drawing: float | None = None):
@@ -43,6 +48,13 @@ class Pacer:
         paused (real time owes nothing then). `drawing`: where the steps ran beside the drawing,
         the seconds of the frame not spent waiting for them; None where the drawing came after."""
         self.overlapped = drawing is not None
+        if not self.warm and steps > 0:
+            # The first frame that steps compiled the solver's kernels and the renderer's (a second
+            # or more): no measure of either. Averaged in, it held the demo's window to one step a
+            # frame, in slow motion, for the 25 frames the average took to forget it.
+            self.warm = True
+            self.steps = self.fixed or 1
+            return
         if frame_seconds > 0:
             self.frame_seconds = _average(self.frame_seconds, frame_seconds)
             other = drawing if self.overlapped else max(frame_seconds - step_seconds, 0.0)
@@ -65,8 +77,8 @@ class Pacer:
         affordable = max(1, int(budget / self.step_seconds))
         # Grow gently (one slow frame must not stall the window), shrink at once.
         self.steps = min(due, affordable, int(self.steps * 1.25) + 1, MAX_STEPS)
-        if due > self.steps:  # short of real time: what cannot be stepped is forgiven
-            self.owed = min(self.owed, self.steps * dt + dt)
+        if due > self.steps:  # short of real time: what the next frames cannot catch up is forgiven
+            self.owed = min(self.owed, CATCH_UP * affordable * dt)
 
     @property
     def fps(self) -> float:
