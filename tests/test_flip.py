@@ -106,6 +106,29 @@ def test_a_tank_at_rest_has_the_hydrostatic_pressure(spacing):
     assert max(f["max_speed"] for f in frames) < 0.01 * math.sqrt(9.81 * depth)
 
 
+def test_water_thrown_against_the_lid_falls_off_it():
+    """The pressure is kept ≥ 0: water pushes on a wall but cannot pull on it. A slab 6 particles
+    deep thrown up at 2 m/s strikes the lid at about 1.2 m/s and falls away from it at once; with the
+    pressure free to go negative, suction held its upper layers against the lid for 0.4 s (the
+    demo's water hung from the lid so and fell in drips: its spray columns)."""
+    raw = scene(2, [{"lower": [0.0, 0.2], "upper": [0.3, 0.26], "velocity": [0.0, 2.0]}],
+                simulation__solver="flip", fluid__spacing=0.01, domain__upper=[0.3, 0.4])
+    sim = Scene(resolve(raw, source="<test>"))
+
+    def at_the_lid(seconds: float) -> int:
+        """Particles within 3 spacings of the lid, `seconds` after the throw."""
+        sim.reset()
+        sim.advance_to(seconds)
+        return int((sim.state()["x"][:, 1] > 0.4 - 0.03).sum())
+
+    assert at_the_lid(0.1) >= 0.3 * sim.n  # it strikes the lid
+    assert at_the_lid(0.25) == 0
+    # The control: the same throw with the pressure allowed below zero.
+    solve = type(sim.solver).solve
+    sim.solver.solve = lambda p, rhs, sweeps, positive: solve(sim.solver, p, rhs, sweeps, False)
+    assert at_the_lid(0.25) >= 0.3 * sim.n
+
+
 def test_a_saved_state_carries_the_density_of_its_positions():
     """flip's step sums densities before it moves the particles; a state, its statistics and its
     frames must read those of the positions they show (Scene.observe)."""

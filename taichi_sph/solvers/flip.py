@@ -18,8 +18,8 @@ Per step (one code path for 2D and 3D):
    particles' squares to the cells (the fill); a cell is solid (outside the container, or its
    centre in an obstacle), fluid (filled at least half), or air.
 3. Projection: solve Σ_n (p_i − p_n)/Δ² = −∇·u* over the fluid cells (p = 0 on the free surface,
-   no flux through solid faces) by red-black Gauss–Seidel with over-relaxation, warm-started from the
-   last step's pressure (the first step after a reset, with none, sweeps COLD_START times as often:
+   no flux through solid faces, p ≥ 0) by red-black Gauss–Seidel with over-relaxation, warm-started
+   from the last step's pressure (the first step after a reset, with none, sweeps COLD_START times as often:
    else a resting tank is set moving by the residual, and rises by 0.1%); then u = u* − ∇p. Here p
    stands for Δt p_phys / ρ0.
 4. Grid to particles: v = flip·(v + u − u*) + (1 − flip)·u at the particle (FLIP's update blended
@@ -98,7 +98,13 @@ Choices where the papers are silent (or differ):
   not take part in the transfer back. With `boundary.method = "particles"` the boundary particles
   add to the SPH density and push in the separation.
 - Pressure: p_phys = ρ0 p / Δt, interpolated from the cell centres to the particle (its hydrostatic
-  profile is tested).
+  profile is tested). It is kept ≥ 0 in every sweep (projected SOR): water can push on a wall but not
+  pull on it. Free to go negative, the solve held the water that struck the lid against it by
+  suction; it hung there and fell in drips, the demo's one-particle spray columns (particles within
+  3Δx of the lid, summed over t = 0.9 to 2.0 s every 0.1 s, at dt ×0.99, 1, 1.01: 927-1044 before,
+  306-324 with p ≥ 0; benchmarks/artefacts.py). Before the surge reaches a wall nothing is pulled, so
+  the dam break's front is the same (validate at a/20 and a/40: 0.3362 both ways); mean compression
+  over the demo's 3 s 0.81-0.95% (0.85-0.88% before).
 - Viscosity: none beyond PIC's share (the fluid is water-like; `fluid.viscosity` is not read).
 """
 import math
@@ -439,8 +445,9 @@ class FLIP(Solver):
         return ti.min(ti.max(theta, THETA_MIN), 1.0)
 
     @ti.func
-    def sweep(self, p: ti.template(), rhs: ti.template()):
-        """One red-black SOR sweep: the fluid cells of one colour, then of the other."""
+    def sweep(self, p: ti.template(), rhs: ti.template(), positive: ti.template()):
+        """One red-black SOR sweep: the fluid cells of one colour, then of the other. `positive`:
+        p is kept ≥ 0 (projected SOR)."""
         for colour in ti.static(range(2)):
             for k in range(self.fluid_count[colour]):
                 I = self.fluid_cells[colour, k]
@@ -451,32 +458,34 @@ class FLIP(Solver):
                 diag = self.diag[I]
                 if diag > 0:
                     p[I] += SOR * ((rhs[I] + off) / diag - p[I])
+                    if ti.static(positive):
+                        p[I] = ti.max(p[I], 0.0)
 
     @ti.kernel
-    def _sweeps(self, p: ti.template(), rhs: ti.template()):
+    def _sweeps(self, p: ti.template(), rhs: ti.template(), positive: ti.template()):
         # A GPU: each colour's cells in parallel, SWEEPS_PER_LAUNCH sweeps unrolled in a launch.
         for _ in ti.static(range(SWEEPS_PER_LAUNCH)):
-            self.sweep(p, rhs)
+            self.sweep(p, rhs, positive)
 
     @ti.kernel
-    def _serial_sweeps(self, p: ti.template(), rhs: ti.template(), sweeps: ti.i32):
+    def _serial_sweeps(self, p: ti.template(), rhs: ti.template(), positive: ti.template(), sweeps: ti.i32):
         # A CPU: one sweep over a few thousand cells costs less than waking the thread pool (4x faster
         # serial, measured on 2 cores), so every sweep runs in one serial loop: one task to compile
         # and one launch, where the unrolled form compiles 2 SWEEPS_PER_LAUNCH tasks (1.3 s of a 2D
         # scene's 6 s compile, twice that in 3D). The cells are visited in the same order.
         ti.loop_config(serialize=True)
         for _ in range(sweeps):
-            self.sweep(p, rhs)
+            self.sweep(p, rhs, positive)
 
-    def solve(self, p, rhs, sweeps: int):
+    def solve(self, p, rhs, sweeps: int, positive: bool):
         """`sweeps` red-black sweeps of p, rounded up to whole launches of SWEEPS_PER_LAUNCH on every
         backend (so that a CPU and a GPU take the same sweeps)."""
         launches = max(1, math.ceil(sweeps / SWEEPS_PER_LAUNCH))
         if self.serial:
-            self._serial_sweeps(p, rhs, launches * SWEEPS_PER_LAUNCH)
+            self._serial_sweeps(p, rhs, positive, launches * SWEEPS_PER_LAUNCH)
         else:
             for _ in range(launches):
-                self._sweeps(p, rhs)
+                self._sweeps(p, rhs, positive)
 
     @ti.func
     def face_gradient(self, p: ti.template(), I, a: ti.template()):
@@ -588,8 +597,8 @@ class FLIP(Solver):
         # rest is not set moving by the solve's residual.
         sweeps = int(self.iterations[None]) * (COLD_START if self._cold else 1)
         self._cold = False
-        self.solve(self.pressure, self.rhs, sweeps)
-        self.solve(self.spread, self.rhs_spread, SWEEPS_PER_LAUNCH)  # a local source: these resolve it
+        self.solve(self.pressure, self.rhs, sweeps, positive=True)
+        self.solve(self.spread, self.rhs_spread, SWEEPS_PER_LAUNCH, positive=False)  # a local source: these resolve it
         self._to_particles()
 
     def reset(self):
