@@ -208,7 +208,8 @@ class Grid:
 
     @ti.func
     def for_all_neighbors(self, pair: ti.template(), wall: ti.template(), start: ti.template(),
-                          done: ti.template(), lanes: ti.template() = 0, test: ti.template() = True):
+                          done: ti.template(), lanes: ti.template() = 0, test: ti.template() = True,
+                          near: ti.template() = False):
         """For every live slot i: s = start(i); pair(i, j, x_i − x_j, r², s) over the slots j near i;
         wall(i, b, x_i − x_b, r², s) over the boundary particles b near i (when `boundary` is set and
         wall is not None); then done(i, s). Call at the top level of a kernel, after `build`. pair may
@@ -228,13 +229,26 @@ class Grid:
         sum and `tested_lanes` for a tested one; the heaviest sums (the largest structs) run fastest
         with one lane. benchmarks/passes.py measures each pass.
 
+        `near` (one lane): for pair and wall terms that vanish beyond h/2, only the 2^dim cells
+        nearest x_i, which hold every slot within h/2 of it (a quarter of the candidates in 2D, 8 of
+        27 cells in 3D).
+
         Parameters read inside pair, wall and done are read inside the parallel loop (read outside
         it, Taichi re-loads them per neighbour from global temporaries, 2x slower).
         """
         x = ti.static(self.particles.x)
         n = ti.static(lanes or (self.tested_lanes if test else self.lanes))
         begin = ti.static(_starter(start))
-        if ti.static(n == 1):
+        if ti.static(near):
+            for i in range(self.particles.n[None]):
+                xi = x[i]
+                s = begin(i)
+                if ti.static(_given(pair)):
+                    self._near_rows(i, xi, pair, s)
+                if ti.static(self._sums_walls(wall)):
+                    self.boundary._near_rows(i, xi, wall, s)
+                done(i, s)
+        elif ti.static(n == 1):
             # One lane: a loop over the particles, not over the cells (muller03's 3D force pass ran
             # 1.45x faster so on 2 idle cores).
             for i in range(self.particles.n[None]):
@@ -289,6 +303,35 @@ class Grid:
                         continue  # (`continue`, not an `if` around the body: it compiles 2x faster)
                 for k in ti.static(range(n)):
                     task(idx[k], j, rij[k], r2[k], sums[k])
+
+
+    @ti.func
+    def _near_rows(self, i, xi, task: ti.template(), s: ti.template()):
+        """task(i, j, x_i − x_j, r², s) for every slot j of the 2^dim cells nearest x_i: per axis its
+        own cell and the neighbour on the side of the cell's centre that x_i lies on."""
+        f = (xi - ti.Vector(self.lower)) * (1.0 / self.cell_size)
+        c = self.cell_coord(xi)
+        lo, hi = c, c
+        for a in ti.static(range(self.dim)):
+            if f[a] - c[a] < 0.5:
+                lo[a] = ti.max(c[a] - 1, 0)
+            else:
+                hi[a] = ti.min(c[a] + 1, self.res[a] - 1)
+        for r in range(2 ** (self.dim - 1)):
+            row = lo
+            for a in ti.static(range(1, self.dim)):
+                row[a] = lo[a] + ((r >> (a - 1)) & 1)
+            inside = True
+            for a in ti.static(range(1, self.dim)):
+                if row[a] > hi[a]:
+                    inside = False
+            if inside:  # the row's two cells (or one, at the grid's edge): one contiguous range
+                row[0] = lo[0]
+                start = self.cell_start[self.cell_index(row)]
+                row[0] = hi[0]
+                for j in range(start, self.cell_start[self.cell_index(row) + 1]):
+                    rij = xi - self.particles.x[j]
+                    task(i, j, rij, rij.dot(rij), s)
 
 
 def _given(task) -> bool:

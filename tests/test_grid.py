@@ -36,12 +36,38 @@ class NeighbourLists:
         return [set(ids[i, : count[i]].tolist()) for i in range(len(count))]
 
 
+@ti.data_oriented
+class NearLists(NeighbourLists):
+    """The neighbours within h/2 that for_all_neighbors(near=True) reports (its 2^dim nearest cells)."""
+
+    Row = ti.types.struct(row=ti.i32)
+
+    @ti.func
+    def _start(self, i):
+        return self.Row(row=self.grid.particles.id[i])
+
+    @ti.func
+    def _near(self, i, j, rij, r2, s: ti.template()):
+        if r2 < 0.25 * self.grid.h * self.grid.h:
+            self._record(i, j, rij, r2, s.row)
+
+    @ti.func
+    def _done(self, i, s):
+        pass
+
+    @ti.kernel
+    def collect(self):
+        for k in self.count:
+            self.count[k] = 0
+        self.grid.for_all_neighbors(self._near, None, self._start, self._done, near=True)
+
+
 def brute_force(x, h):
     d2 = ((x[:, None, :] - x[None, :, :]) ** 2).sum(-1)
     return [set(np.nonzero(row < h * h)[0].tolist()) for row in d2]
 
 
-def grid_neighbours(x, lower, upper, h):
+def grid_neighbours(x, lower, upper, h, lists=NeighbourLists):
     n, dim = x.shape
     ps = Particles(dim, n)
     ps.set_state(x.astype(np.float32))
@@ -51,14 +77,16 @@ def grid_neighbours(x, lower, upper, h):
     sorted_ids = ps.id.to_numpy()[:n]
     assert sorted(sorted_ids.tolist()) == list(range(n))
     np.testing.assert_array_equal(ps.x.to_numpy()[:n], x.astype(np.float32)[sorted_ids])
-    return NeighbourLists(grid, n).sets()
+    return lists(grid, n).sets()
 
 
 def check(x, lower, upper, h):
+    """The grid's neighbours within h, and its nearest cells' within h/2, against brute force."""
     x = x.astype(np.float32)
     expected = brute_force(x.astype(np.float64), h)
     got = grid_neighbours(x, lower, upper, h)
     assert got == expected
+    assert grid_neighbours(x, lower, upper, h, NearLists) == brute_force(x.astype(np.float64), 0.5 * h)
     return sum(len(s) for s in got)
 
 

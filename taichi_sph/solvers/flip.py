@@ -66,7 +66,11 @@ Choices where the papers are silent (or differ):
   density alone costs 0.41 ms in four lanes, and a push over only the 2^dim cells within GAP
   (~15 candidates for 36) 0.82 ms beside 1.06 ms over all of them (far less than the candidates
   fall): the two passes took 1.38 ms against this one's 1.35 ms in the same run. A grid of the
-  separation's own, particle-sized, would add its rebuild (0.33 ms) to such two passes. Separating
+  separation's own, particle-sized, would add its rebuild (0.33 ms) to such two passes. In 3D the
+  two passes win: there the density sum alone vectorises (4.4 ms a step of the 3D dam break, 30k, one
+  thread) and the fused pass, its push's branch in the loop, does not (14.5 ms); the push over the 8
+  nearest cells (Grid.for_all_neighbors' `near`) takes 4.8 ms, the step 21.1 ms against 26.7.
+  Separating
   every other step (the rebuild and the pass, a third of a step, skipped between) put the demo over its
   1%: 1.01-1.06% mean / 1.8-2.0% worst (reflecting walls, dt ×0.99, 1, 1.01), with twice the push
   1.05-1.09% / 1.7-1.8%.
@@ -324,14 +328,29 @@ class FLIP(Solver):
     @ti.func
     def _push_done(self, i, s):
         self.particles.density[i] = self.density(s)
+        self._push_only_done(i, s)
+
+    @ti.func
+    def _push_only(self, i, j, rij, r2, s: ti.template()):
+        s.dp += self._push(rij, r2)
+
+    @ti.func
+    def _push_only_done(self, i, s):
         dp = self.separation[None] * s.dp
         self.dp[i] = dp * ti.min(1.0, 0.5 * self.gap / ti.max(dp.norm(), 1e-30))
 
     @ti.func
     def separate(self):
-        # One lane, untested: 2.3x faster than the grid's default (the module's notes).
-        self.grid.for_all_neighbors(self._push_pair, self._push_wall, self.Push, self._push_done,
-                                    lanes=1, test=False)
+        if ti.static(self.dim == 2):
+            # One pass, one lane, untested: 2.3x faster than the grid's default (the module's notes).
+            self.grid.for_all_neighbors(self._push_pair, self._push_wall, self.Push, self._push_done,
+                                        lanes=1, test=False)
+        else:
+            # Two passes: the density sum alone vectorises (the push's branch keeps the fused pass
+            # scalar), and the push needs only the 8 cells nearest the particle (GAP < h/2).
+            self.densities()
+            self.grid.for_all_neighbors(self._push_only, self._push_only, self.Push, self._push_only_done,
+                                        near=True)
         for i in range(self.particles.n[None]):
             x = self.particles.x[i] + self.dp[i]
             self.particles.x[i], _ = self.boundary.apply(self._keep_off(x), self.particles.v[i])
