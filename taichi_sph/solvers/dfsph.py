@@ -297,28 +297,27 @@ class DFSPH(Solver):
         return err
 
     @ti.kernel
-    def _warm_start(self, kappa: ti.template(), divergence: ti.template()):
-        self.density_rate()
-        for i in range(self.particles.n[None]):
-            k = 0.0
-            if self.predicted_error(i, divergence) > 0.0:
-                k = WARM_START * kappa[i]
-            kappa[i] = k
-            self.step_kappa[i] = k / self.particles.density[i]
-        self.apply_pressure()
-
-    @ti.kernel
-    def _iteration(self, kappa: ti.template(), divergence: ti.template()):
-        """One Jacobi pass: the residual of the current velocities, then their correction."""
+    def _pass(self, kappa: ti.template(), divergence: ti.template(), warm: ti.i32):
+        """The warm start (`warm`: the last step's κ, halved, where the error is positive) or one
+        Jacobi pass (the residual of the current velocities, then their correction); then the
+        velocities are corrected by this pass's κ. One kernel for both: each solve's two neighbour
+        passes compile once, not twice (1 s of a 2D dfsph scene's 5 s)."""
         self.residual[None] = 0.0
         self.density_rate()
         for i in range(self.particles.n[None]):
-            dt = self.dt[None]
-            err = ti.max(self.predicted_error(i, divergence), 0.0)
-            self.residual[None] += err
-            k = OMEGA * err / (dt * dt) * self.alpha[i]  # κ: (ρ* − ρ0)/Δt² α; κ^v: (Dρ/Dt)/Δt α
+            err = self.predicted_error(i, divergence)
+            k = 0.0
+            if warm:
+                if err > 0.0:
+                    k = WARM_START * kappa[i]
+                kappa[i] = k
+            else:
+                dt = self.dt[None]
+                err = ti.max(err, 0.0)
+                self.residual[None] += err
+                k = OMEGA * err / (dt * dt) * self.alpha[i]  # κ: (ρ* − ρ0)/Δt² α; κ^v: (Dρ/Dt)/Δt α
+                kappa[i] += k
             self.step_kappa[i] = k / self.particles.density[i]
-            kappa[i] += k
         self.apply_pressure()
 
     @ti.kernel
@@ -337,12 +336,12 @@ class DFSPH(Solver):
 
     def _solve(self, kappa, divergence: bool, tolerance_field, least: int) -> tuple[int, float]:
         """Warm start, then iterate until the mean residual (relative to ρ0) is below the tolerance."""
-        self._warm_start(kappa, divergence)
+        self._pass(kappa, divergence, 1)
         n = max(self.particles.count, 1)
         tolerance, most = float(tolerance_field[None]), int(self.max_iterations[None])
         it = 0
         while True:
-            self._iteration(kappa, divergence)
+            self._pass(kappa, divergence, 0)
             it += 1
             err = float(self.residual[None]) / (n * self.rest_density)
             if (err <= tolerance and it >= least) or it >= most:
