@@ -304,7 +304,6 @@ class Grid:
                 for k in ti.static(range(n)):
                     task(idx[k], j, rij[k], r2[k], sums[k])
 
-
     @ti.func
     def _near_rows(self, i, xi, task: ti.template(), s: ti.template()):
         """task(i, j, x_i − x_j, r², s) for every slot j of the 2^dim cells nearest x_i: per axis its

@@ -10,18 +10,19 @@ by advection (CFL), not by sound or by the solver's reach.
 
 Per step (one code path for 2D and 3D):
 1. Separation: pairs of particles closer than GAP (0.95 of the rest spacing Δx) are pushed apart
-   (each by half the shortfall, summed over its neighbours: one pass on the SPH grid, as Ten Minute
-   Physics' FLIP does on a grid of its own), and the same pass sums each particle's SPH density,
-   which the drift compensation reads. The grid's velocities cannot see how particles are spread within a cell;
-   without it they clump in lines and leave holes.
+   (each by half the shortfall, summed over its neighbours on the SPH grid, as Ten Minute Physics'
+   FLIP does on a grid of its own), and each particle's SPH density is summed, which the drift
+   compensation reads (in 2D in the same pass, in 3D in a pass of its own: the notes below). The
+   grid's velocities cannot see how particles are spread within a cell; without it they clump in
+   lines and leave holes.
 2. Particle to grid: v += Δt (g + mouse); velocities to the faces (trilinear weights), the
    particles' squares to the cells (the fill); a cell is solid (outside the container, or its
    centre in an obstacle), fluid (filled at least half), or air.
 3. Projection: solve Σ_n (p_i − p_n)/Δ² = −∇·u* over the fluid cells (p = 0 on the free surface,
    no flux through solid faces, p ≥ 0) by red-black Gauss–Seidel with over-relaxation, warm-started
-   from the last step's pressure (the first step after a reset, with none, sweeps COLD_START times as often:
-   else a resting tank is set moving by the residual, and rises by 0.1%); then u = u* − ∇p. Here p
-   stands for Δt p_phys / ρ0.
+   from the last step's pressure (the first step after a reset, with none, sweeps COLD_START times
+   as often: else a resting tank is set moving by the residual, and rises by 0.1%); then
+   u = u* − ∇p. Here p stands for Δt p_phys / ρ0.
 4. Grid to particles: v = flip·(v + u − u*) + (1 − flip)·u at the particle (FLIP's update blended
    with PIC's, which damps FLIP's noise), or APIC's v = u and ∇u, from the faces next to fluid only.
 5. Particles: x += Δt (u(x + ½Δt v) − ∇q): the midpoint rule through the projected grid velocity u
@@ -70,10 +71,9 @@ Choices where the papers are silent (or differ):
   two passes win: there the density sum alone vectorises (4.4 ms a step of the 3D dam break, 30k, one
   thread) and the fused pass, its push's branch in the loop, does not (14.5 ms); the push over the 8
   nearest cells (Grid.for_all_neighbors' `near`) takes 4.8 ms, the step 21.1 ms against 26.7.
-  Separating
-  every other step (the rebuild and the pass, a third of a step, skipped between) put the demo over its
-  1%: 1.01-1.06% mean / 1.8-2.0% worst (reflecting walls, dt ×0.99, 1, 1.01), with twice the push
-  1.05-1.09% / 1.7-1.8%.
+  Separating every other step (the rebuild and the pass, a third of a step, skipped between) put
+  the demo over its 1%: 1.01-1.06% mean / 1.8-2.0% worst (reflecting walls, dt ×0.99, 1, 1.01),
+  with twice the push 1.05-1.09% / 1.7-1.8%.
 - The drift compensation ignores compression below DEAD_BAND (0.2%): a rest lattice is the SPH
   density's minimum, so any round-off raises it somewhere, and pushing that apart disturbs the
   lattice further: a resting tank's energy grew from round-off to +2.5% in 1 s (the PBF constraint,
@@ -487,7 +487,8 @@ class FLIP(Solver):
             self.sweep(p, rhs, positive)
 
     @ti.kernel
-    def _serial_sweeps(self, p: ti.template(), rhs: ti.template(), positive: ti.template(), sweeps: ti.i32):
+    def _serial_sweeps(self, p: ti.template(), rhs: ti.template(), positive: ti.template(),
+                       sweeps: ti.i32):
         # A CPU: one sweep over a few thousand cells costs less than waking the thread pool (4x faster
         # serial, measured on 2 cores), so every sweep runs in one serial loop: one task to compile
         # and one launch, where the unrolled form compiles 2 SWEEPS_PER_LAUNCH tasks (1.3 s of a 2D
@@ -497,8 +498,8 @@ class FLIP(Solver):
             self.sweep(p, rhs, positive)
 
     def solve(self, p, rhs, sweeps: int, positive: bool):
-        """`sweeps` red-black sweeps of p, rounded up to whole launches of SWEEPS_PER_LAUNCH on every
-        backend (so that a CPU and a GPU take the same sweeps)."""
+        """`sweeps` red-black sweeps of p (kept ≥ 0 where `positive`), rounded up to whole launches
+        of SWEEPS_PER_LAUNCH on every backend (so that a CPU and a GPU take the same sweeps)."""
         launches = max(1, math.ceil(sweeps / SWEEPS_PER_LAUNCH))
         if self.serial:
             self._serial_sweeps(p, rhs, positive, launches * SWEEPS_PER_LAUNCH)
@@ -617,7 +618,8 @@ class FLIP(Solver):
         sweeps = int(self.iterations[None]) * (COLD_START if self._cold else 1)
         self._cold = False
         self.solve(self.pressure, self.rhs, sweeps, positive=True)
-        self.solve(self.spread, self.rhs_spread, SWEEPS_PER_LAUNCH, positive=False)  # a local source: these resolve it
+        # The drift's potential has both signs; its source is local: a launch's sweeps resolve it.
+        self.solve(self.spread, self.rhs_spread, SWEEPS_PER_LAUNCH, positive=False)
         self._to_particles()
 
     def reset(self):
