@@ -22,7 +22,10 @@ class Diagnostics:
         self.first_bad = ti.field(ti.i32, ())
 
     @ti.kernel
-    def _reduce(self):
+    def _reduce(self) -> ti.types.vector(8, ti.f32):
+        """The sums, the maxima and the bad counts, returned (f32, which every backend has: a count
+        is exact below 2^24, and any count above 0 reads as one): a to_numpy per field would compile
+        a kernel of its own for each, and cost a launch each."""
         for k in ti.static(range(4)):
             self.sums[k] = 0.0
         for k in ti.static(range(2)):
@@ -53,12 +56,14 @@ class Diagnostics:
                 self.sums[2] += compression
                 ti.atomic_max(self.maxima[0], compression)
                 ti.atomic_max(self.maxima[1], ti.sqrt(speed2))
+        return ti.Vector([self.sums[0], self.sums[1], self.sums[2], self.sums[3], self.maxima[0],
+                          self.maxima[1], self.bad[0], self.bad[1]], ti.f32)
 
     def compute(self) -> dict:
         """Statistics of the live particles, plus `problem`: None, or what went wrong."""
-        self._reduce()
+        out = self._reduce()
         n = max(self.particles.count, 1)
-        sums, maxima, bad = self.sums.to_numpy(), self.maxima.to_numpy(), self.bad.to_numpy()
+        sums, maxima, bad = out[0:4], out[4:6], [int(out[6]), int(out[7])]
         stats = {
             "kinetic_energy": float(sums[0]),
             "mean_density": float(sums[1]) / n,

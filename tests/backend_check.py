@@ -36,6 +36,7 @@ sim = simulation(scene(2, [{"lower": [0.0, 0.0], "upper": [0.2, 0.4]}], fluid__s
 sim.advance(100)
 state = sim.state()
 result["x"] = state["x"].tolist()
+result["stats"] = {k: v for k, v in sim.check().items() if k != "problem"}  # the reduction's return
 # flip, the default solver: on a CPU its sweeps and scatter run serially, on a GPU in parallel.
 sim = simulation(scene(2, [{"lower": [0.0, 0.0], "upper": [0.2, 0.4]}], fluid__spacing=0.01,
                        domain__upper=[0.8, 0.6], simulation__solver="flip"))

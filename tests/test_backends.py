@@ -43,6 +43,10 @@ def test_vulkan_steps_like_cpu(vulkan):
     x_cpu, x_gpu = np.array(cpu["x"]), np.array(vulkan["x"])
     assert x_cpu.shape == x_gpu.shape
     assert np.abs(x_cpu - x_gpu).max() < 1e-3 * 0.01  # a thousandth of the spacing
+    # The statistics come back from the reduction kernel as a vector: the same on both.
+    assert cpu["stats"].keys() == vulkan["stats"].keys()
+    for key, value in cpu["stats"].items():
+        assert vulkan["stats"][key] == pytest.approx(value, rel=1e-3, abs=1e-6), key
 
 
 def test_vulkan_runs_flip_like_cpu(vulkan):

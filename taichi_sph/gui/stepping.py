@@ -114,7 +114,7 @@ class Mirror:
         self.solver = SimpleNamespace(name=info["solver"])
         self.emitters = SimpleNamespace(count=info["emitters"], enabled=info["enabled"])
         self.n, self.time, self.step_count = info["n"], 0.0, 0
-        self.buffer = _buffer(self.particles)
+        self.buffer = self.particles.rows()
 
     def get(self, key: str):
         return self.live[key]
@@ -125,7 +125,7 @@ class Mirror:
     def take(self, info: dict):
         """The state now in `buffer` (received with `info`) into the fields the drawing reads."""
         self.particles.n[None] = self.n = info["n"]
-        _unpack(self.particles, self.buffer)
+        self.particles.unpack(self.buffer)
         self.time, self.step_count = info["time"], info["step_count"]
         self.emitters.enabled = info["enabled"]
 
@@ -215,40 +215,13 @@ class Process:
                               f"(TAICHI_SPH_WINDOW_LOOP=serial steps in the window's own process)")
 
 
-# --- the particles, as they travel ---------------------------------------------------------------------
-def _buffer(particles) -> np.ndarray:
-    """A row per slot: x, v, density, pressure (what the drawing reads), float32."""
-    return np.zeros((particles.capacity, 2 * particles.dim + 2), np.float32)
-
-
-@ti.kernel
-def _pack(p: ti.template(), out: ti.types.ndarray()):
-    # One kernel, not a to_numpy per field: each launch costs about half a millisecond here.
-    for i in range(p.n[None]):
-        for a in ti.static(range(p.dim)):
-            out[i, a] = p.x[i][a]
-            out[i, p.dim + a] = p.v[i][a]
-        out[i, 2 * p.dim] = p.density[i]
-        out[i, 2 * p.dim + 1] = p.pressure[i]
-
-
-@ti.kernel
-def _unpack(p: ti.template(), rows: ti.types.ndarray()):
-    for i in range(p.n[None]):
-        for a in ti.static(range(p.dim)):
-            p.x[i][a] = rows[i, a]
-            p.v[i][a] = rows[i, p.dim + a]
-        p.density[i] = rows[i, 2 * p.dim]
-        p.pressure[i] = rows[i, 2 * p.dim + 1]
-
-
 # --- the child ----------------------------------------------------------------------------------------
-def _publish(conn, sim, buffer: np.ndarray, reply: dict):
-    """The reply, then the live slots' rows of `buffer` (_buffer), in slot order."""
+def _publish(conn, sim, buffer: np.ndarray, ids: np.ndarray, reply: dict):
+    """The reply, then the live slots' rows of `buffer` (Particles.rows), in slot order."""
     count = sim.emitters.count
     reply.update(n=sim.n, time=sim.time, step_count=sim.step_count,
                  enabled=[int(e) for e in sim.emitters.enabled.to_numpy()[:count]] if count else [])
-    _pack(sim.particles, buffer)
+    sim.particles.pack(buffer, ids)
     conn.send(reply)
     conn.send_bytes(buffer[:reply["n"]])
 
@@ -271,14 +244,14 @@ def _serve(conn, arch: str, threads: int):
         what = message[0]
         if what == "load":
             sim = Scene(message[1])  # a scene switched to: the last one's fields stay, as in one process
-            buffer = _buffer(sim.particles)
+            buffer, ids = sim.particles.rows(), np.zeros(sim.particles.capacity, np.int32)
             sim.observe()  # the first frame draws the densities too
-            _publish(conn, sim, buffer, {"capacity": sim.particles.capacity, "solver": sim.solver.name,
+            _publish(conn, sim, buffer, ids, {"capacity": sim.particles.capacity, "solver": sim.solver.name,
                                          "emitters": sim.emitters.count,
                                          "live": {key: sim.get(key) for key in sim.live}})
         elif what == "frame":
             seconds, stats = _step(sim, message[1])
-            _publish(conn, sim, buffer, {"seconds": seconds, "stats": stats})
+            _publish(conn, sim, buffer, ids, {"seconds": seconds, "stats": stats})
         elif what == "state":
             conn.send(sim.state())
 
