@@ -65,25 +65,33 @@ class Scene:
         return self.particles.count
 
     def reset(self):
+        """Back to the initial state. Its densities are summed when something reads them (observe)
+        or the solver's first step needs them (`refresh_to_step`): a scene built and stepped without
+        a look at its first state never compiles refresh() (0.4-0.6 s of a small scene's compile)."""
         self.particles.set_state(*self.initial)
         self.emitters.reset()
         self.solver.reset()
-        self.solver.refresh()
         self.step_count = 0
         self.time = 0.0
-        self._observed = True  # particles.density is of the current positions
+        self._observed = False  # particles.density is of the current positions
+        self._fresh = True  # nothing since the reset has summed the densities (refresh or a step)
 
     def observe(self):
-        """Bring the density up to date with the positions, where the solver's step does not (flip):
-        before statistics, states and frames. Idempotent between steps."""
+        """Bring the density up to date with the positions, where the solver's step does not (flip)
+        or no step has yet (after a reset): before statistics, states and frames. Idempotent
+        between steps."""
         if not self._observed:
             self.solver.refresh()
             self._observed = True
+            self._fresh = False
 
     def advance(self, steps: int = 1):
         """Take `steps` solver steps; `time` adds up the step each one actually took."""
+        if steps > 0 and self._fresh and self.solver.refresh_to_step:
+            self.observe()
         dt = float(self.solver.dt[None])
         for _ in range(steps):
+            self._fresh = False
             self.solver.step()
             if self.solver.adaptive:  # the solver chose this step's length (CFL)
                 dt = float(self.solver.dt[None])
