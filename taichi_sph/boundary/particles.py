@@ -77,7 +77,6 @@ class BoundaryParticles:
         density kernel: `getattr(kernel, name)` is its Taichi W(r²), `host_w` the same W(r) in numpy,
         `mass` its fluid particle mass."""
         self.store.set_state(self.points)
-        self.grid.update()
         self._w = getattr(kernel, name)
         flat = lattice.lattice_sum(self.dim, self.spacing, self.h, host_w, layer=True)
         self._volumes(mass * flat)
@@ -92,6 +91,7 @@ class BoundaryParticles:
 
     @ti.kernel
     def _volumes(self, scale: ti.f32):
+        self.grid.build()  # in this kernel, not one of its own: one compile fewer per scene
         self.grid.for_all_neighbors(self._volume_pair, None, ti.types.struct(w=ti.f32), self._volume_done,
                                     test=False)
         for b in range(self.count):
