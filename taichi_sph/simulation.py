@@ -74,7 +74,6 @@ class Scene:
         self.step_count = 0
         self.time = 0.0
         self._observed = False  # particles.density is of the current positions
-        self._fresh = True  # nothing since the reset has summed the densities (refresh or a step)
 
     def observe(self):
         """Bring the density up to date with the positions, where the solver's step does not (flip)
@@ -83,15 +82,13 @@ class Scene:
         if not self._observed:
             self.solver.refresh()
             self._observed = True
-            self._fresh = False
 
     def advance(self, steps: int = 1):
         """Take `steps` solver steps; `time` adds up the step each one actually took."""
-        if steps > 0 and self._fresh and self.solver.refresh_to_step:
+        if steps > 0 and self.solver.refresh_to_step:
             self.observe()
         dt = float(self.solver.dt[None])
         for _ in range(steps):
-            self._fresh = False
             self.solver.step()
             if self.solver.adaptive:  # the solver chose this step's length (CFL)
                 dt = float(self.solver.dt[None])

@@ -246,9 +246,9 @@ def _serve(conn, arch: str, threads: int):
             sim = Scene(message[1])  # a scene switched to: the last one's fields stay, as in one process
             buffer, ids = sim.particles.rows(), np.zeros(sim.particles.capacity, np.int32)
             sim.observe()  # the first frame draws the densities too
-            _publish(conn, sim, buffer, ids, {"capacity": sim.particles.capacity, "solver": sim.solver.name,
-                                         "emitters": sim.emitters.count,
-                                         "live": {key: sim.get(key) for key in sim.live}})
+            _publish(conn, sim, buffer, ids,
+                     {"capacity": sim.particles.capacity, "solver": sim.solver.name,
+                      "emitters": sim.emitters.count, "live": {key: sim.get(key) for key in sim.live}})
         elif what == "frame":
             seconds, stats = _step(sim, message[1])
             _publish(conn, sim, buffer, ids, {"seconds": seconds, "stats": stats})

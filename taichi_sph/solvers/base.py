@@ -34,7 +34,7 @@ class Solver:
     # False: step() leaves particles.density as it was (not of the positions it moves to); Scene
     # then calls refresh() before anything reads the density (statistics, states, frames).
     density_in_step = True
-    refresh_to_step = False  # True: the first step after a reset reads what refresh() leaves
+    refresh_to_step = False  # True: step() reads what refresh() leaves; Scene observes before stepping
 
     def __init__(self, particles, grid, kernels, boundary, forcing, config: dict):
         self.particles = particles

@@ -82,7 +82,7 @@ ETA = 0.01  # the viscosities' 1/(r² + ETA h²): finite at r = 0
 class DFSPH(Solver):
     name = "dfsph"
     adaptive = True
-    refresh_to_step = True  # its first step reads refresh()'s α, densities and grid
+    refresh_to_step = True  # a step reads α, ρ and the grid as the last step (or refresh()) left them
     stats_columns = ("dt", "density_iterations", "density_residual", "divergence_iterations",
                      "divergence_residual")
 
