@@ -134,15 +134,17 @@ def test_mouse_drags_belong_to_what_they_started_on(pointer_setup):
 
 
 # --- steps per frame --------------------------------------------------------------------------------
-def run_pacer(pacer, step_seconds, draw_seconds, dt, frames=60, overlapped=False):
-    """Frames that cost draw_seconds plus step_seconds a step (overlapped: the longer of the two);
-    the steps of the next frame, and the simulated seconds per wall second over the second half."""
+def run_pacer(pacer, step_seconds, draw_seconds, dt, frames=60, overlapped=False, counted_from=None):
+    """Frames that cost draw_seconds (a number, or a function of the frame's index) plus step_seconds
+    a step (overlapped: the longer of the two); the steps of the next frame, and the simulated seconds
+    per wall second from frame `counted_from` on (default: the second half)."""
     simulated = wall = 0.0
     for k in range(frames):
         steps = pacer.steps
-        frame = (max if overlapped else sum)((steps * step_seconds, draw_seconds))
-        pacer.update(steps, steps * step_seconds, frame, dt, drawing=draw_seconds if overlapped else None)
-        if k >= frames // 2:
+        drawing = draw_seconds(k) if callable(draw_seconds) else draw_seconds
+        frame = (max if overlapped else sum)((steps * step_seconds, drawing))
+        pacer.update(steps, steps * step_seconds, frame, dt, drawing=drawing if overlapped else None)
+        if k >= (frames // 2 if counted_from is None else counted_from):
             simulated, wall = simulated + steps * dt, wall + frame
     pacer.rate = simulated / wall
     return pacer.steps
@@ -196,23 +198,16 @@ def test_auto_steps_keep_real_time_where_they_can_and_never_run_ahead_of_it():
 def test_the_first_frames_compile_and_do_not_set_the_pace():
     """The first frame that steps compiles the kernels (0.7 s stepping, 0.5 s drawing here); from
     the frames after it the window keeps real time at once."""
-    pacer, dt, step, draw = pacing.Pacer(), 0.007, 0.004, 0.029
+    dt, step, draw = 0.007, 0.004, 0.029
+    pacer = pacing.Pacer()
     pacer.update(1, 0.7, 0.7, dt, drawing=0.5)
-    simulated = wall = 0.0
-    for k in range(40):
-        steps = pacer.steps
-        frame = max(steps * step, draw)
-        pacer.update(steps, steps * step, frame, dt, drawing=draw)
-        if k >= 5:
-            simulated, wall = simulated + steps * dt, wall + frame
-    assert simulated / wall == pytest.approx(1.0, abs=0.02)
+    run_pacer(pacer, step, draw, dt, frames=40, overlapped=True, counted_from=5)
+    assert pacer.rate == pytest.approx(1.0, abs=0.02)
     # The control: the compiling frame averaged in as any other holds the steps down for long.
     slow = pacing.Pacer()
     slow.warm = True
     slow.update(1, 0.7, 0.7, dt, drawing=0.5)
-    for _ in range(5):
-        slow.update(slow.steps, slow.steps * step, draw, dt, drawing=draw)
-    assert slow.steps <= 2
+    assert run_pacer(slow, step, draw, dt, frames=5, overlapped=True) <= 2
 
 
 def test_a_slow_frame_now_and_then_is_caught_up_not_lost(monkeypatch):
@@ -220,21 +215,16 @@ def test_a_slow_frame_now_and_then_is_caught_up_not_lost(monkeypatch):
     takes 2.5x as long. The machine can keep real time, so the debt of a slow frame is stepped
     over the next frames; it is forgiven only beyond CATCH_UP frames' worth (measured in the demo's
     window before: 0.95x real time at 33 FPS)."""
-    def jittered(pacer, frames=600, dt=0.007, step=0.004, draw=0.029):
-        simulated = wall = 0.0
-        for k in range(frames):
-            steps = pacer.steps
-            drawing = draw * (2.5 if k % 10 == 9 else 1.0)
-            frame = max(steps * step, drawing)
-            pacer.update(steps, steps * step, frame, dt, drawing=drawing)
-            if k >= 100:
-                simulated, wall = simulated + steps * dt, wall + frame
-        return simulated / wall
+    def jittered():
+        pacer = pacing.Pacer()
+        run_pacer(pacer, 0.004, lambda k: 0.029 * (2.5 if k % 10 == 9 else 1.0), 0.007, frames=600,
+                  overlapped=True, counted_from=100)
+        return pacer.rate
 
-    assert jittered(pacing.Pacer()) == pytest.approx(1.0, abs=0.005)  # never ahead of real time either
+    assert jittered() == pytest.approx(1.0, abs=0.005)  # never ahead of real time either
     # The control: forgiving every frame's shortfall at once loses the slow frames' time.
     monkeypatch.setattr(pacing, "CATCH_UP", 0)
-    assert jittered(pacing.Pacer()) < 0.97
+    assert jittered() < 0.97
 
 
 # --- input recordings: bad ones are one error line, exit 2 ----------------------------------------------
