@@ -322,11 +322,19 @@ class DFSPH(Solver):
         self.apply_pressure()
 
     @ti.kernel
-    def _advect(self):
+    def _advect(self, move: ti.i32):
+        """x += Δt v where `move` (a step's), else refresh()'s clearing of the warm start of the slots
+        an emitter will fill; then the grid, ρ and α of the positions. One kernel for both: refresh()
+        compiles nothing of its own (0.5 s of a small dfsph scene)."""
         dt = self.dt[None]
         for i in range(self.particles.n[None]):
-            x, v = self.particles.x[i] + dt * self.particles.v[i], self.particles.v[i]
-            self.particles.x[i], self.particles.v[i] = self.boundary.apply(x, v)
+            if move:
+                x, v = self.particles.x[i] + dt * self.particles.v[i], self.particles.v[i]
+                self.particles.x[i], self.particles.v[i] = self.boundary.apply(x, v)
+        for i in range(self.particles.n[None], self.particles.capacity):
+            if not move:
+                self.kappa[i] = 0.0
+                self.kappa_v[i] = 0.0
         self.grid.build()
         self.compute_density_alpha()
 
@@ -353,7 +361,7 @@ class DFSPH(Solver):
         self._choose_step()
         self._predict_velocity()
         it, err = self._solve(self.kappa, False, self.density_tolerance, MIN_DENSITY_ITERATIONS)
-        self._advect()
+        self._advect(1)
         it_v, err_v = self._solve(self.kappa_v, True, self.divergence_tolerance, MIN_DIVERGENCE_ITERATIONS)
         self._write_pressure()
         s = self._stats
@@ -363,17 +371,9 @@ class DFSPH(Solver):
         s["density_residual"] = max(s["density_residual"], err)
         s["divergence_residual"] = max(s["divergence_residual"], err_v)
 
-    @ti.kernel
-    def _refresh(self):
-        for i in range(self.particles.n[None], self.particles.capacity):
-            self.kappa[i] = 0.0  # slots an emitter will fill start without a warm start
-            self.kappa_v[i] = 0.0
-        self.grid.build()
-        self.compute_density_alpha()
-
     def refresh(self):
         self.dt[None] = self.dt_max[None]
-        self._refresh()
+        self._advect(0)
 
     def density_kernel(self):
         return self.W, "W", self.W.host_w
