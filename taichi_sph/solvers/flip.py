@@ -398,7 +398,8 @@ class FLIP(Solver):
             for I in ti.grouped(self.u[a]):
                 w = self.weight[a][I]
                 u = self.u[a][I] / w if w > 0 else 0.0
-                self.u_old[a][I] = u
+                if ti.static(not self.apic):
+                    self.u_old[a][I] = u  # u*, for FLIP's update
                 # No flux through a solid face (the container's faces and the obstacles').
                 if self.cell_type[I - ti.Vector(self.unit[a])] == SOLID or self.cell_type[I] == SOLID:
                     u = 0.0
@@ -566,7 +567,8 @@ class FLIP(Solver):
                         w = self._corner_weight(frac, off)
                         wsum += w
                         pic += w * self.u[a][I]
-                        delta += w * (self.u[a][I] - self.u_old[a][I])
+                        if ti.static(not self.apic):  # FLIP's update; APIC's is the grid's velocity
+                            delta += w * (self.u[a][I] - self.u_old[a][I])
                         spread += w * self.u_drift[a][I]
                 self.drift_v[i][a] = 0.0
                 if wsum > 0:
