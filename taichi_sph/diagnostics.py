@@ -16,17 +16,17 @@ class Diagnostics:
         self.upper = [float(a) for a in upper]
         self.rest_density = rest_density
         self.mass = mass
-        self.sums = ti.field(ti.f32, 4)  # kinetic energy, Σρ, Σ compression, Σ|v|
+        self.sums = ti.field(ti.f32, 3)  # kinetic energy, Σρ, Σ compression
         self.maxima = ti.field(ti.f32, 2)  # max compression, max speed
         self.bad = ti.field(ti.i32, 2)  # non-finite particles, particles outside the box
         self.first_bad = ti.field(ti.i32, ())
 
     @ti.kernel
-    def _reduce(self) -> ti.types.vector(8, ti.f32):
+    def _reduce(self) -> ti.types.vector(7, ti.f32):
         """The sums, the maxima and the bad counts, returned (f32, which every backend has: a count
         is exact below 2^24, and any count above 0 reads as one): a to_numpy per field would compile
         a kernel of its own for each, and cost a launch each."""
-        for k in ti.static(range(4)):
+        for k in ti.static(range(3)):
             self.sums[k] = 0.0
         for k in ti.static(range(2)):
             self.maxima[k] = 0.0
@@ -56,14 +56,14 @@ class Diagnostics:
                 self.sums[2] += compression
                 ti.atomic_max(self.maxima[0], compression)
                 ti.atomic_max(self.maxima[1], ti.sqrt(speed2))
-        return ti.Vector([self.sums[0], self.sums[1], self.sums[2], self.sums[3], self.maxima[0],
-                          self.maxima[1], self.bad[0], self.bad[1]], ti.f32)
+        return ti.Vector([self.sums[0], self.sums[1], self.sums[2], self.maxima[0], self.maxima[1],
+                          self.bad[0], self.bad[1]], ti.f32)
 
     def compute(self) -> dict:
         """Statistics of the live particles, plus `problem`: None, or what went wrong."""
         out = self._reduce()
         n = max(self.particles.count, 1)
-        sums, maxima, bad = out[0:4], out[4:6], [int(out[6]), int(out[7])]
+        sums, maxima, bad = out[0:3], out[3:5], [int(out[5]), int(out[6])]
         stats = {
             "kinetic_energy": float(sums[0]),
             "mean_density": float(sums[1]) / n,
