@@ -62,6 +62,9 @@ def test_the_water_is_one_body_where_the_particles_are_and_nothing_elsewhere(col
     bulk = (x[:, 0] > 0.05) & (x[:, 0] < 0.35) & (x[:, 1] > 0.05) & (x[:, 1] < 0.25)
     inner = distance_to_particles(cols[bulk], rows[bulk]) < 0.75 * spacing_px
     assert inner.sum() > 500 and water[inner].all()
+    # Every particle of the column, its surface layers included, lies in the water.
+    column = np.arange(sim.n) < sim.n - 1
+    assert water[rows[column].astype(int), cols[column].astype(int)].all()
     # The control: the particles drawn as dots (radius 0.3 spacings) leave those holes.
     dots = SoftwareRenderer(sim, W, H, "speed")
     dots.view.style, dots.view.radius = "particles", 0.3 * SPACING * renderer.view.scale / H

@@ -10,8 +10,8 @@ the upper left, and a bright rim where the water meets the air). Particles the b
 (the flow breaking), never where it is slow, so a resting tank shows none.
 
 Every pass is a Taichi kernel over the particles, the grid's nodes or the frame's pixels, the same
-on a CPU and a GPU (atomic adds into the grid); a frame of 10k particles at 1280×720 costs about 10 ms
-of CPU time, the particle renderer's or a little less (benchmarks/frames.py).
+on a CPU and a GPU (atomic adds into the grid); a frame of the demo's 10k particles at 1280×720
+costs 7.9 ms on one CPU thread, drawn and copied for the window (benchmarks/frames.py).
 """
 import math
 
@@ -64,6 +64,11 @@ class Water2D:
         self.coverage = ti.field(ti.f32, self.nodes)
         # Per node: the coverage, and the lit water's colour there (times the coverage).
         self.attr = ti.Vector.field(4, ti.f32, self.nodes)
+        # Per column of nodes: the lowest and highest node whose coverage may draw water (> EDGE[0]).
+        self.wet_lo = ti.field(ti.i32, self.nodes[0])
+        self.wet_hi = ti.field(ti.i32, self.nodes[0])
+        self.row_cell = ti.field(ti.i32, renderer.height)  # per pixel row (y up): its cell's j
+        self.row_frac = ti.field(ti.f32, renderer.height)  # and its place in it
 
     def draw(self):
         r, view = self.renderer, self.view
@@ -163,6 +168,12 @@ class Water2D:
             # Premultiplied by the coverage: a pixel near the edge takes the colour of the water, not a
             # blend with the air's.
             self.attr[i, j] = ti.Vector([cov, water[0] * cov, water[1] * cov, water[2] * cov])
+        for i in range(self.nodes[0]):
+            lo, hi = self.nodes[1], -1
+            for j in range(self.nodes[1]):
+                if self.coverage[i, j] > EDGE[0]:
+                    lo, hi = ti.min(lo, j), j
+            self.wet_lo[i], self.wet_hi[i] = lo, hi
 
     @ti.func
     def _coverage_at(self, gx, gy):
@@ -178,41 +189,58 @@ class Water2D:
     # --- the frame -----------------------------------------------------------------------------
     @ti.kernel
     def _compose(self, to_grid: ti.types.vector(4, ti.f32)):
-        """The background everywhere, then the water cell by cell: a cell with no water at its corners
-        (most of a frame) is left as it is, and in the others each pixel interpolates the four
-        corners' values, read once. Each pixel belongs to the one cell that floor(grid coordinates)
-        names, so no two threads write one pixel."""
+        """Every pixel once, column by column (a column of the frame is contiguous in memory): the
+        background, or the water interpolated from the four corners of its grid cell. Only the rows
+        of the cells that may hold water (wet_lo to wet_hi, from `_nodes`) are interpolated, with the
+        corners read once per cell; the rest of the column is the background (4.2 ms a frame of the
+        demo became 3.5, one thread)."""
         r = self.renderer
-        for I in ti.grouped(r.rgb):
-            r.rgb[I] = ti.u32(BACKGROUND_PACKED)
         background = ti.Vector(BACKGROUND)
-        for i, j in ti.ndrange(self.nodes[0] - 1, self.nodes[1] - 1):
-            a00, a10, a01, a11 = self.attr[i, j], self.attr[i + 1, j], self.attr[i, j + 1], self.attr[i + 1, j + 1]
-            if ti.max(ti.max(a00[0], a10[0]), ti.max(a01[0], a11[0])) > EDGE[0]:
-                # The pixels whose grid coordinates may fall in this cell, a pixel of slack each side.
-                x0, x1 = (i - to_grid[1]) / to_grid[0], (i + 1 - to_grid[1]) / to_grid[0]
-                y0, y1 = (j - to_grid[3]) / to_grid[2], (j + 1 - to_grid[3]) / to_grid[2]
-                c_lo = ti.max(ti.cast(ti.floor(ti.min(x0, x1)), ti.i32) - 1, 0)
-                c_hi = ti.min(ti.cast(ti.ceil(ti.max(x0, x1)), ti.i32) + 1, r.width - 1)
-                r_lo = ti.max(ti.cast(ti.floor(ti.min(y0, y1)), ti.i32) - 1, 0)
-                r_hi = ti.min(ti.cast(ti.ceil(ti.max(y0, y1)), ti.i32) + 1, r.height - 1)
-                for row in range(r_lo, r_hi + 1):
-                    gy = row * to_grid[2] + to_grid[3]
-                    if ti.cast(ti.floor(gy), ti.i32) == j:
-                        fy = gy - j
-                        left, right = a00 * (1 - fy) + a01 * fy, a10 * (1 - fy) + a11 * fy
-                        for col in range(c_lo, c_hi + 1):
-                            gx = col * to_grid[0] + to_grid[1]
-                            if ti.cast(ti.floor(gx), ti.i32) == i:
-                                fx = gx - i
-                                a = left * (1 - fx) + right * fx
-                                t = ti.min(ti.max((a[0] - EDGE[0]) / (EDGE[1] - EDGE[0]), 0.0), 1.0)
-                                alpha = t * t * (3.0 - 2.0 * t)
-                                if alpha > 0:
-                                    # The surface line: a thin bright band just inside the edge.
-                                    inside = ti.min(ti.max((a[0] - EDGE[1]) / 0.35, 0.0), 1.0)
-                                    water = ti.Vector([a[1], a[2], a[3]]) / a[0] + RIM * alpha * (1.0 - inside)
-                                    r._put(row, col, ti.min(background * (1.0 - alpha) + water * alpha, 1.0))
+        for y in range(r.height):  # the rows' cells and fractions, the same in every column
+            gy = (r.height - 1 - y) * to_grid[2] + to_grid[3]
+            self.row_cell[y] = ti.cast(ti.floor(gy), ti.i32)
+            self.row_frac[y] = gy - self.row_cell[y]
+        for col in range(r.width):
+            gx = col * to_grid[0] + to_grid[1]
+            i = ti.cast(ti.floor(gx), ti.i32)
+            fx = gx - i
+            y_lo, y_hi = r.height, -1
+            if 0 <= i < self.nodes[0] - 1:
+                j_lo = ti.min(self.wet_lo[i], self.wet_lo[i + 1]) - 1
+                j_hi = ti.max(self.wet_hi[i], self.wet_hi[i + 1])
+                if j_lo <= j_hi:  # rows (counted down) whose gy = row a_y + b_y may fall in j_lo .. j_hi
+                    row_hi = (j_lo - to_grid[3]) / to_grid[2]
+                    row_lo = (j_hi + 1 - to_grid[3]) / to_grid[2]
+                    y_lo = ti.max(ti.cast(ti.floor(r.height - 1 - row_hi), ti.i32) - 1, 0)
+                    y_hi = ti.min(ti.cast(ti.ceil(r.height - 1 - row_lo), ti.i32) + 1, r.height - 1)
+            for y in range(0, ti.min(y_lo, r.height)):
+                r._store(r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
+            j = -1  # the cell whose corners are loaded
+            wet = False
+            bottom, top = ti.Vector.zero(ti.f32, 4), ti.Vector.zero(ti.f32, 4)
+            for y in range(y_lo, y_hi + 1):
+                row, packed = r.height - 1 - y, ti.u32(BACKGROUND_PACKED)
+                jy = self.row_cell[y]
+                if 0 <= jy < self.nodes[1] - 1:
+                    if jy != j:
+                        j = jy
+                        a00, a10 = self.attr[i, j], self.attr[i + 1, j]
+                        a01, a11 = self.attr[i, j + 1], self.attr[i + 1, j + 1]
+                        wet = ti.max(ti.max(a00[0], a10[0]), ti.max(a01[0], a11[0])) > EDGE[0]
+                        bottom, top = a00 * (1 - fx) + a10 * fx, a01 * (1 - fx) + a11 * fx
+                    if wet:
+                        fy = self.row_frac[y]
+                        a = bottom * (1 - fy) + top * fy
+                        t = ti.min(ti.max((a[0] - EDGE[0]) / (EDGE[1] - EDGE[0]), 0.0), 1.0)
+                        alpha = t * t * (3.0 - 2.0 * t)
+                        if alpha > 0:
+                            # The surface line: a thin bright band just inside the edge.
+                            inside = ti.min(ti.max((a[0] - EDGE[1]) / 0.35, 0.0), 1.0)
+                            water = ti.Vector([a[1], a[2], a[3]]) / a[0] + RIM * alpha * (1.0 - inside)
+                            packed = r._pack(ti.min(background * (1.0 - alpha) + water * alpha, 1.0))
+                r._store(row, col, packed)
+            for y in range(ti.max(y_hi + 1, 0), r.height):
+                r._store(r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
 
     @ti.func
     def _dry(self, row, col, to_grid):
