@@ -159,9 +159,11 @@ class SoftwareRenderer:
 
     @ti.kernel
     def _copy_whole(self, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
-        # One loop over the pixels: 4x faster than tile by tile (short rows) where all changed.
-        for x, y in self.rgb:
-            out[x, y] = self.rgb[x, y]
+        # A column of the frame at a time (contiguous in both): 4x faster than tile by tile (short rows)
+        # where all changed, and 1.5x faster than one loop over the pixels (one thread, 1280 × 720).
+        for x in range(self.width):
+            for y in range(self.height):
+                out[x, y] = self.rgb[x, y]
         for t in self.changed:
             self.changed[t] = 0
 
@@ -194,8 +196,8 @@ class SoftwareRenderer:
     @ti.func
     def _pack(self, c):
         """Colour c (components in [0, 1]) as a pixel, rounded as NumPy's clip(255 c + 0.5)."""
-        b = ti.cast(ti.min(ti.max(c, 0.0) * 255.0 + 0.5, 255.0), ti.u32)
-        return b[0] | (b[1] << 8) | (b[2] << 16) | ti.u32(OPAQUE)
+        b = ti.cast(ti.min(ti.max(c, 0.0) * 255.0 + 0.5, 255.0), ti.i32)  # (i32: a cheaper conversion)
+        return ti.cast(b[0] | (b[1] << 8) | (b[2] << 16), ti.u32) | ti.u32(OPAQUE)
 
     @ti.func
     def _put(self, row, col, c):
@@ -578,24 +580,38 @@ class SoftwareRenderer:
 
     @ti.kernel
     def _bilateral(self, src: ti.template(), dst: ti.template(), dr: ti.i32, dc: ti.i32, reach: ti.i32):
-        for row, col in src:
-            z0 = src[row, col]
-            out = z0
-            if z0 > 0:
-                sigma_z = 3.0 * self.view.radius  # depth steps larger than a few particles: an edge, kept
-                total, weight = 0.0, 0.0
+        # LANES pixels of a row at a time, in straight-line code without branches per pixel, which the
+        # compiler can vectorise: a pixel at a time took 1.3x as long (one thread), 16 lanes 10% less
+        # for three times the compile time. A run of LANES empty pixels (most of a frame) is copied.
+        sigma_z = 3.0 * self.view.radius  # depth steps larger than a few particles: an edge, kept
+        for row, block in ti.ndrange(self.height, -(-self.width // LANES)):
+            col0 = block * LANES
+            z0 = [src[row, ti.min(col0 + l, self.width - 1)] for l in ti.static(range(LANES))]
+            wet = z0[0] > 0
+            for l in ti.static(range(1, LANES)):
+                wet = wet or z0[l] > 0
+            out = [z0[l] for l in ti.static(range(LANES))]
+            if wet:
+                total = [0.0 for _ in ti.static(range(LANES))]
+                weight = [0.0 for _ in ti.static(range(LANES))]
                 for k in range(-reach, reach + 1):
-                    r, c = row + k * dr, col + k * dc
-                    if 0 <= r < self.height and 0 <= c < self.width:
-                        z = src[r, c]
-                        if z > 0:
+                    r = row + k * dr
+                    if 0 <= r < self.height:
+                        x = k / (reach + 1.0)
+                        for l in ti.static(range(LANES)):
+                            c = col0 + l + k * dc
+                            z = src[r, ti.min(ti.max(c, 0), self.width - 1)]
                             # Smooth bumps instead of Gaussians: no exp() in the innermost loop.
-                            x, y = k / (reach + 1.0), (z - z0) / sigma_z
+                            y = (z - z0[l]) / sigma_z
                             wk = (1.0 - x * x) * ti.max(1.0 - y * y, 0.0)
-                            total += wk * z
-                            weight += wk
-                out = total / weight
-            dst[row, col] = out
+                            wk = ti.select((z > 0) & (c >= 0) & (c < self.width), wk, 0.0)
+                            total[l] += wk * z
+                            weight[l] += wk
+                for l in ti.static(range(LANES)):
+                    out[l] = ti.select(z0[l] > 0, total[l] / ti.max(weight[l], 1e-30), z0[l])
+            for l in ti.static(range(LANES)):
+                if col0 + l < self.width:
+                    dst[row, col0 + l] = out[l]
 
     @ti.func
     def _view_point(self, z: ti.template(), row, col, focal):
@@ -754,6 +770,7 @@ class SoftwareRenderer:
 # The surface style's look, in linear RGB.
 THICK_CELL = 4  # pixels per side of a cell of the thickness buffer
 SMOOTHING = 2.0  # the bilateral filter's reach, in sphere radii on screen
+LANES = 8  # pixels the bilateral filter computes side by side (SIMD)
 ABSORPTION = (6.0, 2.0, 0.9)  # per metre of water: red goes first
 WATER_DEEP = (0.08, 0.38, 0.62)  # the colour light scattered back by deep water takes
 HORIZON, ZENITH = (0.62, 0.70, 0.78), (0.20, 0.36, 0.62)
