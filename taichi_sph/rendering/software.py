@@ -576,7 +576,10 @@ class SoftwareRenderer:
                     t += thick[r + a, c + b]
                     cells += 1.0
             # At most CLEAR of the background shows through: a thin sheet still reads as water.
-            through[r, c] = CLEAR * ti.exp(-ti.Vector(ABSORPTION) * (t / cells))
+            clear = ti.Vector([CLEAR, CLEAR, CLEAR])
+            if t > 0:  # (most cells hold no water: no exp() there)
+                clear = CLEAR * ti.exp(-ti.Vector(ABSORPTION) * (t / cells))
+            through[r, c] = clear
 
     @ti.kernel
     def _bilateral(self, src: ti.template(), dst: ti.template(), dr: ti.i32, dc: ti.i32, reach: ti.i32):
@@ -614,29 +617,23 @@ class SoftwareRenderer:
                     dst[row, col0 + l] = out[l]
 
     @ti.func
-    def _view_point(self, z: ti.template(), row, col, focal):
-        """The view-space point at a pixel of the smoothed depth (camera looking down −z)."""
-        d = z[row, col]
-        return ti.Vector([(col + 0.5 - 0.5 * self.width) / focal * d,
-                          -(row + 0.5 - 0.5 * self.height) / focal * d, -d])
+    def _view_point(self, row, col, d, focal):
+        """The view-space point at a pixel whose smoothed depth is d (camera looking down −z)."""
+        inv = 1.0 / focal
+        return ti.Vector([(col + 0.5 - 0.5 * self.width) * inv * d, -(row + 0.5 - 0.5 * self.height) * inv * d, -d])
 
     @ti.func
-    def _side(self, z: ti.template(), row, col, dr, dc, focal):
-        """The smaller of the forward and backward differences of the surface along one axis."""
-        p = self._view_point(z, row, col, focal)
-        ahead = ti.Vector([0.0, 0.0, 0.0])
-        behind = ti.Vector([0.0, 0.0, 0.0])
+    def _side(self, z: ti.template(), p, row, col, dr, dc, focal):
+        """The smaller of the forward and backward differences of the surface along one axis at p,
+        pixel (row, col)'s view-space point (zero where neither neighbour has water). The depths
+        choose the neighbour; only its point is computed."""
         r1, c1 = ti.min(row + dr, self.height - 1), ti.min(col + dc, self.width - 1)
         r0, c0 = ti.max(row - dr, 0), ti.max(col - dc, 0)
-        has_ahead, has_behind = z[r1, c1] > 0, z[r0, c0] > 0
-        if has_ahead:
-            ahead = self._view_point(z, r1, c1, focal) - p
-        if has_behind:
-            behind = p - self._view_point(z, r0, c0, focal)
-        d = ahead
-        if not has_ahead or (has_behind and ti.abs(behind[2]) < ti.abs(ahead[2])):
-            d = behind
-        return d
+        d, d1, d0 = -p[2], z[r1, c1], z[r0, c0]
+        back = d1 <= 0 or (d0 > 0 and ti.abs(d - d0) < ti.abs(d1 - d))
+        rn, cn, dn = ti.select(back, r0, r1), ti.select(back, c0, c1), ti.select(back, d0, d1)
+        diff = (self._view_point(rn, cn, dn, focal) - p) * ti.select(back, -1.0, 1.0)
+        return ti.select(dn > 0, diff, 0.0)
 
     @ti.kernel
     def _shade_surface(self, z: ti.template(), through: ti.template(), focal: ti.f32, v_ref: ti.f32,
@@ -644,15 +641,16 @@ class SoftwareRenderer:
         light, half = ti.Vector(LIGHT), ti.Vector(HALFWAY)
         for row, col in z:
             if z[row, col] > 0:
-                dx = self._side(z, row, col, 0, 1, focal)
-                dy = self._side(z, row, col, -1, 0, focal)  # rows count down, y up
+                p = self._view_point(row, col, z[row, col], focal)
+                dx = self._side(z, p, row, col, 0, 1, focal)
+                dy = self._side(z, p, row, col, -1, 0, focal)  # rows count down, y up
                 n = dx.cross(dy)
                 if n.norm() < 1e-12:
                     n = ti.Vector([0.0, 0.0, 1.0])
                 n = n.normalized()
                 if n[2] < 0:
                     n = -n
-                eye = -self._view_point(z, row, col, focal).normalized()
+                eye = -p.normalized()
                 cos = ti.max(n.dot(eye), 0.0)
                 fresnel = 0.02 + 0.98 * (1.0 - cos) ** 5
                 reflected = 2.0 * n.dot(eye) * n - eye
