@@ -42,6 +42,7 @@ def main():
     timed = []  # (solver, pass, kernel, particles)
     for solver, names in PASSES.items():
         sim = Scene(load(args.config, args.set + [f"simulation.solver={solver}"]))
+        sim.observe()  # the grid built and the densities summed, as a step's passes find them
         for name in names:
             timed.append((solver, name, _kernel(getattr(sim.solver, name)), sim.n))
     for _, _, kernel, _ in timed:
