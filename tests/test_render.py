@@ -139,6 +139,27 @@ def test_a_fixed_colour_scale_is_kept():
     assert len(fluid) > 100 and np.abs(fluid - np.array(WATER[0]) * 255).max() <= 2
 
 
+def test_the_automatic_colour_scale_tops_at_the_99th_percentile():
+    # Speeds spread evenly over 0..1 m/s, and 0.5% of the particles at 40 m/s: the scale's top is
+    # the 99th percentile, rounded up to its histogram bin (the max / 256 wide), not the outliers'
+    # speed; with no outliers the bins are finer.
+    from taichi_sph.rendering.ggui import HISTOGRAM_BINS, ParticleView
+
+    sim = scene(2)
+    n, cap = sim.n, sim.particles.capacity
+    speed = np.linspace(0.0, 1.0, n)
+    view = ParticleView(sim, 200, 100)
+    for outliers in (True, False):
+        if outliers:
+            speed[:: 200] = 40.0
+        v = np.zeros((cap, 2), np.float32)
+        v[:n, 0] = speed
+        sim.particles.v.from_numpy(v)
+        top, width = view.scale_top("speed"), speed.max() / HISTOGRAM_BINS
+        expected = np.quantile(speed, 0.99, method="inverted_cdf")
+        assert expected - 1e-6 <= top <= expected + width + 1e-6, (outliers, top, expected, width)
+
+
 def test_the_surface_style_draws_water_where_the_particles_project_and_nothing_elsewhere():
     from taichi_sph.gui.camera import project
     from taichi_sph.rendering.ggui import BACKGROUND, BOX_COLOR

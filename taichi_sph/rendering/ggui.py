@@ -21,9 +21,9 @@ from .obstacle_mesh import ObstacleView
 
 BACKGROUND = (0.06, 0.07, 0.10)
 BOX_COLOR = (0.55, 0.60, 0.70)
-# The top of the automatic colour scale is this percentile of the particles' values, so that a few
-# splashing or wall-pressed particles do not turn the rest of the fluid one dark colour.
-COLOR_PERCENTILE = 0.99
+# The top of the automatic colour scale is this percentile (in per cent) of the particles' values, so
+# that a few splashing or wall-pressed particles do not turn the rest of the fluid one dark colour.
+COLOR_PERCENT = 99
 HISTOGRAM_BINS = 256
 FOV = 40  # 3D: the camera's vertical field of view, degrees
 
@@ -186,27 +186,40 @@ class ParticleView:
         return v
 
     @ti.kernel
-    def _max_value(self, field: ti.template()):
+    def _percentile(self, field: ti.template()) -> ti.types.vector(2, ti.f32):
+        """The field's largest value, and how many of the HISTOGRAM_BINS bins up to it lie below
+        the one where COLOR_PERCENT per cent of the particles are reached (np.searchsorted's
+        count): one launch and one read back a frame, not four launches and two."""
         self.value_max[None] = 0.0
         for i in range(self.particles.n[None]):
             ti.atomic_max(self.value_max[None], self._value(i, field))
-
-    @ti.kernel
-    def _histogram(self, field: ti.template(), top: ti.f32):
         for b in self.histogram:
             self.histogram[b] = 0
         for i in range(self.particles.n[None]):
-            b = ti.min(ti.cast(self._value(i, field) / top * HISTOGRAM_BINS, ti.i32), HISTOGRAM_BINS - 1)
-            ti.atomic_add(self.histogram[b], 1)
+            top = self.value_max[None]
+            if top > 0:
+                b = ti.min(ti.cast(self._value(i, field) / top * HISTOGRAM_BINS, ti.i32), HISTOGRAM_BINS - 1)
+                ti.atomic_add(self.histogram[b], 1)
+        below = 0
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            total = 0
+            for b in range(HISTOGRAM_BINS):
+                total += self.histogram[b]
+            # The first bin whose cumulative count reaches COLOR_PERCENT % of the total: in integers,
+            # ceil(COLOR_PERCENT total / 100), as NumPy's float comparison finds it.
+            reach, cumulative = (COLOR_PERCENT * total + 99) // 100, 0
+            for b in range(HISTOGRAM_BINS):
+                cumulative += self.histogram[b]
+                if cumulative < reach:
+                    below = b + 1
+        return ti.Vector([self.value_max[None], below])
 
     def scale_top(self, field: str) -> float:
-        """COLOR_PERCENTILE of the field's values (to a bin of the histogram), at least its floor."""
-        self._max_value(field)
-        top = float(self.value_max[None])
+        """COLOR_PERCENT per cent of the field's values (to a bin of the histogram), at least its floor."""
+        top, below = (float(a) for a in self._percentile(field))
         if top > 0:
-            self._histogram(field, top)
-            cumulative = np.cumsum(self.histogram.to_numpy())
-            top *= (np.searchsorted(cumulative, COLOR_PERCENTILE * cumulative[-1]) + 1) / HISTOGRAM_BINS
+            top *= (below + 1) / HISTOGRAM_BINS
         return max(top, self.floor[field])
 
     @ti.kernel
