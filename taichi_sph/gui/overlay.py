@@ -11,11 +11,15 @@ class Ring:
     def __init__(self, height: int):
         self.height = height
         self.segments = ti.Vector.field(2, ti.f32, 2 * SEGMENTS)  # canvas.lines takes point pairs
+        self.uploaded = None  # the outline in `segments`
 
     def draw(self, canvas, outline: np.ndarray, mode=None):
         """`outline`: SEGMENTS points around the ring, canvas coordinates in order."""
-        pairs = np.stack([outline, np.roll(outline, -1, axis=0)], axis=1).reshape(-1, 2)
-        self.segments.from_numpy(pairs.astype(np.float32))
+        # Uploaded only when it moved: from_numpy is a kernel launch, half the ring's 1.4 ms a frame.
+        if self.uploaded is None or not np.array_equal(outline, self.uploaded):
+            pairs = np.stack([outline, np.roll(outline, -1, axis=0)], axis=1).reshape(-1, 2)
+            self.segments.from_numpy(pairs.astype(np.float32))
+            self.uploaded = np.array(outline, copy=True)
         canvas.lines(self.segments, width=LINE_WIDTH / self.height, color=COLORS[mode])
 
 
