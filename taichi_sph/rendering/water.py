@@ -9,9 +9,9 @@ the upper left, and a bright rim where the water meets the air). Particles the b
 (spray) are drawn as small droplets; foam is white mixed into the water where the particles are fast
 (the flow breaking), never where it is slow, so a resting tank shows none.
 
-Every pass is a Taichi kernel over the particles, the grid's nodes or the frame's pixels, the same
+Every pass is a parallel loop over the particles, the grid's nodes or the frame's pixels, the same
 on a CPU and a GPU (atomic adds into the grid); a frame of the demo's 10k particles at 1280×720
-costs 7.9 ms on one CPU thread, drawn and copied for the window (benchmarks/frames.py).
+costs 7.1 ms on one CPU thread, drawn and copied for the window (benchmarks/frames.py).
 """
 import math
 
@@ -72,19 +72,30 @@ class Water2D:
 
     def draw(self):
         r, view = self.renderer, self.view
-        self._splat(self.v_ref)
-        self._filter(self.acc, self.smooth, 0)
-        self._filter(self.smooth, self.acc, 1)
-        self._nodes(self.foam)
+        self._grid(self.v_ref, self.foam)
         # Pixel (col, row) → grid coordinates, an affine map (rows count down, y up).
         a_x = 1.0 / (view.scale * self.cell)
         b_x = ((0.5 - view.offset[0]) / view.scale + view.lower[0] - self.origin[0]) / self.cell
         a_y = -1.0 / (view.scale * self.cell)
         b_y = ((r.height - 0.5 - view.offset[1]) / view.scale + view.lower[1] - self.origin[1]) / self.cell
         to_grid = ti.Vector([a_x, b_x, a_y, b_y])
+        self._frame(to_grid, view.scale, view.offset[0], view.offset[1], view.radius * r.height)
+
+    # Two kernels a frame, each pass a loop of its own in them: six launches were 0.8 ms of Python a
+    # frame (7.9 ms, now 7.1 on one thread).
+    @ti.kernel
+    def _grid(self, v_ref: ti.f32, foam_max: ti.f32):
+        self._splat(v_ref)
+        self._filter(self.acc, self.smooth, 0)
+        self._filter(self.smooth, self.acc, 1)
+        self._nodes(foam_max)
+
+    @ti.kernel
+    def _frame(self, to_grid: ti.types.vector(4, ti.f32), scale: ti.f32, off_x: ti.f32, off_y: ti.f32,
+               radius_px: ti.f32):
         self._compose(to_grid)
-        self._lines(to_grid)
-        self._droplets(view.scale, view.offset[0], view.offset[1], view.radius * r.height)
+        self.renderer.box_lines_2d(self._dry, to_grid)  # the container's edges, behind the water
+        self._droplets(scale, off_x, off_y, radius_px)
 
     # --- the grid ------------------------------------------------------------------------------
     @ti.func
@@ -95,8 +106,8 @@ class Water2D:
         s = ti.min(ti.max(s, 0.0), 1.0)
         return s * s * (3.0 - 2.0 * s)
 
-    @ti.kernel
-    def _splat(self, v_ref: ti.f32):
+    @ti.func
+    def _splat(self, v_ref):
         for I in ti.grouped(self.acc):
             self.acc[I] = ti.Vector.zero(ti.f32, 6)
         origin, lim = ti.Vector(self.origin), ti.Vector(self.nodes) - 3
@@ -120,7 +131,7 @@ class Water2D:
                 ti.atomic_add(self.acc[near][4], self._foam(i, v_ref))
                 ti.atomic_add(self.acc[near][5], 1.0)  # what the colour and foam are averages over
 
-    @ti.kernel
+    @ti.func
     def _filter(self, src: ti.template(), dst: ti.template(), axis: ti.template()):
         """The binomial filter (1 4 6 4 1)/16 along one axis."""
         for i, j in src:
@@ -131,8 +142,8 @@ class Water2D:
                     total += w / 16.0 * src[a, b]
             dst[i, j] = total
 
-    @ti.kernel
-    def _nodes(self, foam_max: ti.f32):
+    @ti.func
+    def _nodes(self, foam_max):
         """Each node's coverage, and the colour of the water there, lit: the lighting is computed on
         the grid and interpolated over each cell's pixels (a cell is a few pixels across), which
         costs a few times less than lighting every pixel."""
@@ -187,8 +198,8 @@ class Water2D:
         return c
 
     # --- the frame -----------------------------------------------------------------------------
-    @ti.kernel
-    def _compose(self, to_grid: ti.types.vector(4, ti.f32)):
+    @ti.func
+    def _compose(self, to_grid):
         """Every pixel once, column by column (a column of the frame is contiguous in memory): the
         background, or the water interpolated from the four corners of its grid cell. Only the rows
         of the cells that may hold water (wet_lo to wet_hi, from `_nodes`) are interpolated, with the
@@ -248,13 +259,8 @@ class Water2D:
         return self._coverage_at(col * to_grid[0] + to_grid[1], row * to_grid[2] + to_grid[3]) < \
             0.5 * (EDGE[0] + EDGE[1])
 
-    @ti.kernel
-    def _lines(self, to_grid: ti.types.vector(4, ti.f32)):
-        """The container's edges, behind the water."""
-        self.renderer.box_lines_2d(self._dry, to_grid)
-
-    @ti.kernel
-    def _droplets(self, scale: ti.f32, off_x: ti.f32, off_y: ti.f32, radius_px: ti.f32):
+    @ti.func
+    def _droplets(self, scale, off_x, off_y, radius_px):
         """Spray: each particle outside the body's surface as a small disc, lighter than the water.
         Overlapping droplets keep the largest packed colour (atomic_max), whatever the order."""
         r = self.renderer
