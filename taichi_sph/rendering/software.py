@@ -35,6 +35,7 @@ DEPTH_LEVELS = 1 << 30  # the depth buffer's resolution between the camera and t
 EMPTY = 0x7FFFFFFF
 CHORD_SLACK = 0.01  # pixels: a disc's chord is widened by this before each pixel is tested
 TILE = 16  # pixels per side of a tile: a typical sphere (5-10 px across) falls into 1-4 of them
+CULL_EVERY = 32  # 3D: a tile's farthest depths are refreshed after this many of its particles (see row_far)
 AMBIENT, DIFFUSE, SPECULAR = 0.45, 0.65, 0.20
 
 
@@ -82,6 +83,11 @@ class SoftwareRenderer:
         # walls, solids): they are not drawn again, nor copied to the display, while the view stays
         # the same (`_signature`). -1: not drawn yet.
         self.last_count = ti.field(ti.i32, self.tiles)
+        # 3D: the farthest depth in each pixel row of a tile as its particles are drawn (EMPTY while a
+        # pixel of the row is uncovered), refreshed every CULL_EVERY particles: a particle's row that
+        # lies behind all of it is skipped before its chord is computed (3D spheres, 30k, one thread:
+        # the tiles pass 15.2 -> 14.4 ms, and 13.9 refreshed every 32 particles instead of 16).
+        self.row_far = ti.field(ti.i32, (self.tiles, TILE))
         self.last_count.fill(-1)
         self.changed = ti.field(ti.i32, self.tiles)  # drawn since the last to_display
         self.whole = True  # every pixel may have changed since the last to_display
@@ -333,12 +339,16 @@ class SoftwareRenderer:
                 bins[b] = item
 
     @ti.func
-    def _farthest(self, row0, row1, col0, col1):
-        """The largest depth in a tile (EMPTY while any pixel is uncovered)."""
+    def _farthest(self, t, row0, row1, col0, col1):
+        """The largest depth in tile t (EMPTY while any pixel is uncovered), and in each of its rows
+        (row_far)."""
         d = 0
         for row in range(row0, row1):
+            r = 0
             for col in range(col0, col1):
-                d = ti.max(d, self.depth[row, col])
+                r = ti.max(r, self.depth[row, col])
+            self.row_far[t, row - row0] = r
+            d = ti.max(d, r)
         return d
 
     def _signature(self):
@@ -370,6 +380,8 @@ class SoftwareRenderer:
                     self.owner[row, col] = -1
             if ti.static(self.dim == 3):  # 2D: in any order, the highest slot wins by its test
                 self._sort(bins, start, end)
+                for r in range(TILE):
+                    self.row_far[t, r] = EMPTY
             farthest = EMPTY
             for k in range(start, end):
                 i = bins[k]
@@ -389,6 +401,9 @@ class SoftwareRenderer:
                     bottom = ti.min(ti.cast(ti.floor(s[1] + s[3] - 0.5 + CHORD_SLACK), ti.i32) + 1,
                                     ti.min(r_hi + 1, row1))
                     for row in range(top, bottom):
+                        if ti.static(self.dim == 3):
+                            if near > self.row_far[t, row - row0]:
+                                continue  # nearer particles cover the row's every pixel
                         dy = (row + 0.5 - s[1]) / s[3]
                         half = s[3] * ti.sqrt(ti.max(1.0 - dy * dy, 0.0))
                         first = ti.max(ti.cast(ti.ceil(s[0] - half - 0.5 - CHORD_SLACK), ti.i32), ti.max(c_lo, col0))
@@ -406,8 +421,8 @@ class SoftwareRenderer:
                                         self.depth[row, col] = q
                                         self.owner[row, col] = i
                 if ti.static(self.dim == 3):
-                    if (k - start) % 16 == 15:
-                        farthest = self._farthest(row0, row1, col0, col1)
+                    if (k - start) % CULL_EVERY == CULL_EVERY - 1:
+                        farthest = self._farthest(t, row0, row1, col0, col1)
             # Coloured while the tile's pixels are in cache; an empty tile is only background.
             for row in range(row0, row1):
                 for col in range(col0, col1):
