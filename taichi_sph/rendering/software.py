@@ -549,6 +549,7 @@ class SoftwareRenderer:
             cells = (-(-h // THICK_CELL), -(-w // THICK_CELL))
             self.surface = {"z": ti.field(ti.f32, (h, w)), "z2": ti.field(ti.f32, (h, w)),
                             "splat": ti.field(ti.f32, cells), "through": ti.Vector.field(3, ti.f32, cells)}
+            self.surface_look = ti.Vector.field(4, ti.f32, self.particles.capacity)  # tint, foam
         f = self.surface
         eye = np.array(self.view.camera.curr_position.to_numpy(), float)
         centre = 0.5 * (np.array(self.view.lower) + np.array(self.view.upper))
@@ -654,6 +655,18 @@ class SoftwareRenderer:
     def _shade_surface(self, z: ti.template(), through: ti.template(), focal: ti.f32, v_ref: ti.f32,
                        foam_max: ti.f32):
         light, half = ti.Vector(LIGHT), ti.Vector(HALFWAY)
+        # What depends on the particle alone, once per particle rather than once per pixel: its
+        # tint (color_by stays visible), and how much foam it carries. Foam is where the flow breaks:
+        # on particles both fast and aerated (under-dense), drawn as a small fleck at the middle of
+        # the particle's disc, not the whole sphere. A still tank is slow everywhere, its surface
+        # particles included: no foam.
+        rho0 = self.view.rest_density
+        for i in range(self.particles.n[None]):
+            tint = ti.Vector(WATER_DEEP) * (0.6 + 0.4 * self.view.color[i])
+            aerated = ti.min(ti.max((FOAM_DENSITY * rho0 - self.particles.density[i]) / (0.25 * rho0), 0.0), 1.0)
+            fast = ti.min(ti.max((self.particles.v[i].norm() / v_ref - FOAM_SPEED[0])
+                                 / (FOAM_SPEED[1] - FOAM_SPEED[0]), 0.0), 1.0)
+            self.surface_look[i] = ti.Vector([tint[0], tint[1], tint[2], foam_max * fast * aerated])
         for row, col in z:
             if z[row, col] > 0:
                 p = self._view_point(row, col, z[row, col], focal)
@@ -671,22 +684,16 @@ class SoftwareRenderer:
                 reflected = 2.0 * n.dot(eye) * n - eye
                 sky = ti.Vector(HORIZON) + (ti.Vector(ZENITH) - ti.Vector(HORIZON)) * ti.max(reflected[1], 0.0)
                 i = self.owner[row, col]
-                tint = ti.Vector(WATER_DEEP) * (0.6 + 0.4 * self.view.color[i])  # keeps color_by visible
+                look = self.surface_look[i]
+                tint = ti.Vector([look[0], look[1], look[2]])
                 clear = through[row // THICK_CELL, col // THICK_CELL]
                 water = tint * (1.0 - clear) + ti.Vector(BACKGROUND) * clear
                 c = water * (1.0 - fresnel) + sky * fresnel
                 c += SURFACE_SPECULAR * ti.max(n.dot(half), 0.0) ** 64 + 0.15 * ti.max(n.dot(light), 0.0) * tint
-                # Foam where the flow breaks: on particles both fast and aerated (under-dense), as a
-                # small fleck at the middle of the particle's disc, not the whole sphere. A still tank
-                # is slow everywhere, its surface particles included: no foam.
-                rho0 = self.view.rest_density
-                aerated = ti.min(ti.max((FOAM_DENSITY * rho0 - self.particles.density[i]) / (0.25 * rho0), 0.0), 1.0)
-                fast = ti.min(ti.max((self.particles.v[i].norm() / v_ref - FOAM_SPEED[0])
-                                     / (FOAM_SPEED[1] - FOAM_SPEED[0]), 0.0), 1.0)
                 s = self.screen[i]
                 u, v = (col + 0.5 - s[0]) / s[3], (row + 0.5 - s[1]) / s[3]
                 fleck = ti.min(ti.max(1.0 - (u * u + v * v) / FOAM_FLECK**2, 0.0), 1.0)
-                foam = foam_max * fast * aerated * fleck
+                foam = look[3] * fleck
                 c = c * (1.0 - foam) + foam * ti.Vector(FOAM)
                 self._put(row, col, ti.min(c, 1.0))
 
