@@ -452,7 +452,8 @@ class SoftwareRenderer:
         c = self.view.color[i]
         if ti.static(self.dim == 3):
             s = self.screen[i]
-            u, v = (col + 0.5 - s[0]) / s[3], (row + 0.5 - s[1]) / s[3]
+            inv = 1.0 / s[3]
+            u, v = (col + 0.5 - s[0]) * inv, (row + 0.5 - s[1]) * inv
             n = ti.Vector([u, -v, ti.sqrt(ti.max(1.0 - u * u - v * v, 0.0))])
             diffuse = ti.max(n.dot(ti.Vector(LIGHT)), 0.0)
             spec = ti.max(n.dot(ti.Vector(HALFWAY)), 0.0) ** 32
@@ -673,12 +674,12 @@ class SoftwareRenderer:
                 dx = self._side(z, p, row, col, 0, 1, focal)
                 dy = self._side(z, p, row, col, -1, 0, focal)  # rows count down, y up
                 n = dx.cross(dy)
-                if n.norm() < 1e-12:
+                if n.dot(n) < 1e-24:
                     n = ti.Vector([0.0, 0.0, 1.0])
-                n = n.normalized()
+                n *= ti.rsqrt(n.dot(n))
                 if n[2] < 0:
                     n = -n
-                eye = -p.normalized()
+                eye = -p * ti.rsqrt(p.dot(p))
                 cos = ti.max(n.dot(eye), 0.0)
                 fresnel = 0.02 + 0.98 * (1.0 - cos) ** 5
                 reflected = 2.0 * n.dot(eye) * n - eye
