@@ -473,6 +473,11 @@ def test_w_asks_for_the_other_style_and_the_surface_is_drawn_by_the_software_ren
     assert chooser.status() == "renderer: software (surface style)"
     assert chooser.best == {"ggui": float("inf"), "software": float("inf")}
     assert chooser.next() is ggui  # the timing goes on where it was
+    # With render.renderer = "ggui" W still shows the surface: the software drawing is made for it.
+    chooser = Chooser([ggui], surface=lambda: FakeDrawing("software"))
+    assert chooser.next() is ggui and chooser.next("surface").name == "software"
+    assert chooser.status() == "renderer: software (surface style)" and chooser.next() is ggui
+    assert Chooser([ggui]).next("surface") is ggui  # the control: without one, GGUI's particles
     # A replay applies the style the input log recorded to its own view.
     view = type("View", (), {"dim": 3, "style": "particles"})()
     apply_view(view, {"style": "surface"}, 1.0)

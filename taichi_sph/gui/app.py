@@ -24,7 +24,7 @@ from ..paths import REPO_ROOT
 from ..rendering.ggui import ParticleView, ensure_runtime_dir
 from .camera import OrbitCamera
 from .controls import PLACE, Panel, Requests, handle_keys, live_keys, next_color
-from .drawing import Chooser, drawings
+from .drawing import Chooser, SoftwareDrawing, drawings
 from .overlay import Ring
 from .pacing import Pacer, SessionTiming
 from .pointer import Pointer
@@ -164,7 +164,8 @@ class App:
         self.sim = self.stepping.load(cfg)  # the Scene, or a Mirror of the other process's
         self.view = ParticleView(self.sim, self.width, self.height, cfg["render"]["color_by"])
         self._frame_scene()
-        self.chooser = Chooser(drawings(self.view, cfg["render"]["renderer"]))
+        self.chooser = Chooser(drawings(self.view, cfg["render"]["renderer"]),
+                               surface=lambda: SoftwareDrawing(self.view))
         self.orbit = OrbitCamera(self.view) if self.sim.dim == 3 else None
         self.pointer = Pointer(self.sim, self.view, self.orbit)
         self.color_by = cfg["render"]["color_by"]

@@ -49,10 +49,14 @@ def drawings(view, choice: str) -> list:
 class Chooser:
     """Hands out a drawing per frame: over the first frames each candidate in turn (one untimed
     frame each, then TRIALS timed ones each), then the one whose best frame was fastest.
-    `took(seconds)` reports what the frame just handed out cost (drawing it and showing it)."""
+    `took(seconds)` reports what the frame just handed out cost (drawing it and showing it).
+    `surface`: makes the software drawing for the surface style where no candidate is one
+    (render.renderer = "ggui": W still shows the surface, which only the software renderer draws)."""
 
-    def __init__(self, candidates: list, trials: int = TRIALS):
+    def __init__(self, candidates: list, trials: int = TRIALS, surface=None):
         self.candidates = candidates
+        self.software = next((c for c in candidates if c.name == "software"), None)
+        self.make_software = surface
         self.best = {c.name: float("inf") for c in candidates}
         self.plan = [c for _ in range(trials + 1) for c in candidates] if len(candidates) > 1 else []
         self.warm = len(candidates)  # the first frame of each is not timed
@@ -63,11 +67,12 @@ class Chooser:
     def next(self, style: str = "particles"):
         """The drawing for this frame. The surface style only the software renderer draws: while it
         is on, that one is used (and the timing waits)."""
-        software = [c for c in self.candidates if c.name == "software"]
-        self.surface = style == "surface" and bool(software)
+        if style == "surface" and self.software is None and self.make_software is not None:
+            self.software = self.make_software()
+        self.surface = style == "surface" and self.software is not None
         if self.surface:
             self.current = None
-            return software[0]
+            return self.software
         self.current = self.chosen if self.chosen is not None else self.plan.pop(0)
         return self.current
 
