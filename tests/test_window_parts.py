@@ -497,7 +497,7 @@ def test_a_frame_drawn_over_the_last_one_is_the_frame_drawn_afresh(dim):
     sim = simulation(raw)
     shown = SoftwareRenderer(sim, 320, 180, "none")
     for frame in range(4):
-        sim.advance(15)  # the column collapses: particles leave tiles and enter others
+        sim.advance(40 if dim == 3 else 150)  # the column collapses: particles leave tiles, enter others
         if frame == 2:
             shown.view.fit(0.0, 0.7) if dim == 2 else shown.view.orbit(30.0, 20.0)
         shown.draw()
@@ -507,3 +507,15 @@ def test_a_frame_drawn_over_the_last_one_is_the_frame_drawn_afresh(dim):
         afresh.draw()
         np.testing.assert_array_equal(shown.to_display(), afresh.to_display(),
                                       err_msg=f"frame {frame}")
+    if dim == 3:
+        # The surface style too (its depth comes from the same tiles): the frame drawn over the last
+        # equals the one the same renderer draws when it must redraw every tile (a new view).
+        shown.view.style = "surface"
+        shown.draw()
+        for frame in range(2):
+            sim.advance(40)
+            shown.draw()
+            over = shown.to_display().copy()
+            shown.signature = None  # as after a new view: every tile drawn, the frame copied whole
+            shown.draw()
+            np.testing.assert_array_equal(over, shown.to_display(), err_msg=f"surface frame {frame}")

@@ -132,7 +132,7 @@ class SoftwareRenderer:
             self._project(mvp, focal)
             self._tiles(far, spheres=self.view.style != "surface")
             if self.view.style == "surface":
-                self._draw_surface(far, focal)  # _tiles drew every tile for it: the frame is whole
+                self._draw_surface(far, focal)
             if self.triangles:
                 eye = self.view.camera.curr_position.to_numpy().tolist()
                 self._solid_depth_pass(mvp, far)
@@ -228,9 +228,11 @@ class SoftwareRenderer:
             if total > self.bins.shape[0]:  # a close camera: big spheres cover many tiles
                 self.bins = ti.field(ti.i32, max(total, 2 * self.bins.shape[0]))
             self._bin_fill(self.bins)
-            # The surface style is drawn whole, all of it after the tiles.
+            # The surface style too: it shades only pixels a particle covers now, in tiles drawn
+            # now, so a tile without particles now or when last drawn is as it was (the 3D surface
+            # frame 44.3 -> 42.5 ms on one thread, when every tile was drawn and copied).
             signature = self._signature()
-            everything = signature != self.signature or self.view.style == "surface"
+            everything = signature != self.signature
             self._draw_tiles(self.bins, far, everything, spheres)
             self.signature = signature
             self.whole |= everything
