@@ -568,9 +568,25 @@ class SoftwareRenderer:
 
     @ti.kernel
     def _linear_depth(self, z: ti.template(), far: ti.f32):
-        for row, col in z:
-            q = self.depth[row, col]
-            z[row, col] = 0.0 if q == EMPTY else q / (DEPTH_LEVELS - 1) * far
+        if ti.static(self.tiled):
+            # Only the tiles drawn since the last copy (1.1 -> 0.6 ms a 3D frame): elsewhere no
+            # particle is, nor was when the tile was last drawn, so z holds 0 there from then (the
+            # filter keeps 0 at 0).
+            ti.loop_config(block_dim=1)
+            for t in range(self.tiles):
+                if self.changed[t]:
+                    ty, tx = t // self.tiles_x, t % self.tiles_x
+                    for row in range(ty * TILE, ti.min(ty * TILE + TILE, self.height)):
+                        for col in range(tx * TILE, ti.min(tx * TILE + TILE, self.width)):
+                            self._depth_to_z(z, row, col, far)
+        else:
+            for row, col in z:
+                self._depth_to_z(z, row, col, far)
+
+    @ti.func
+    def _depth_to_z(self, z: ti.template(), row, col, far):
+        q = self.depth[row, col]
+        z[row, col] = 0.0 if q == EMPTY else q / (DEPTH_LEVELS - 1) * far
 
     @ti.kernel
     def _thickness(self, thick: ti.template()):
