@@ -621,35 +621,50 @@ class SoftwareRenderer:
         # LANES pixels of a row at a time, in straight-line code without branches per pixel, which the
         # compiler can vectorise: a pixel at a time took 1.3x as long (one thread), 16 lanes 10% less
         # for three times the compile time. A run of LANES empty pixels (most of a frame) is copied.
+        # On a CPU only the tiles drawn since the last copy: elsewhere src and dst hold 0 (see
+        # _linear_depth).
+        if ti.static(self.tiled):
+            ti.loop_config(block_dim=1)
+            for t in range(self.tiles):
+                if self.changed[t]:
+                    ty, tx = t // self.tiles_x, t % self.tiles_x
+                    for row in range(ty * TILE, ti.min(ty * TILE + TILE, self.height)):
+                        for b in range(TILE // LANES):
+                            self._bilateral_block(src, dst, dr, dc, reach, row, tx * TILE + b * LANES)
+        else:
+            for row, block in ti.ndrange(self.height, -(-self.width // LANES)):
+                self._bilateral_block(src, dst, dr, dc, reach, row, block * LANES)
+
+    @ti.func
+    def _bilateral_block(self, src: ti.template(), dst: ti.template(), dr, dc, reach, row, col0):
+        """The filter along (dr, dc) at LANES pixels of a row from column col0."""
         sigma_z = 3.0 * self.view.radius  # depth steps larger than a few particles: an edge, kept
-        for row, block in ti.ndrange(self.height, -(-self.width // LANES)):
-            col0 = block * LANES
-            z0 = [src[row, ti.min(col0 + l, self.width - 1)] for l in ti.static(range(LANES))]
-            wet = z0[0] > 0
-            for l in ti.static(range(1, LANES)):
-                wet = wet or z0[l] > 0
-            out = [z0[l] for l in ti.static(range(LANES))]
-            if wet:
-                total = [0.0 for _ in ti.static(range(LANES))]
-                weight = [0.0 for _ in ti.static(range(LANES))]
-                for k in range(-reach, reach + 1):
-                    r = row + k * dr
-                    if 0 <= r < self.height:
-                        x = k / (reach + 1.0)
-                        for l in ti.static(range(LANES)):
-                            c = col0 + l + k * dc
-                            z = src[r, ti.min(ti.max(c, 0), self.width - 1)]
-                            # Smooth bumps instead of Gaussians: no exp() in the innermost loop.
-                            y = (z - z0[l]) / sigma_z
-                            wk = (1.0 - x * x) * ti.max(1.0 - y * y, 0.0)
-                            wk = ti.select((z > 0) & (c >= 0) & (c < self.width), wk, 0.0)
-                            total[l] += wk * z
-                            weight[l] += wk
-                for l in ti.static(range(LANES)):
-                    out[l] = ti.select(z0[l] > 0, total[l] / ti.max(weight[l], 1e-30), z0[l])
+        z0 = [src[row, ti.min(col0 + l, self.width - 1)] for l in ti.static(range(LANES))]
+        wet = z0[0] > 0
+        for l in ti.static(range(1, LANES)):
+            wet = wet or z0[l] > 0
+        out = [z0[l] for l in ti.static(range(LANES))]
+        if wet:
+            total = [0.0 for _ in ti.static(range(LANES))]
+            weight = [0.0 for _ in ti.static(range(LANES))]
+            for k in range(-reach, reach + 1):
+                r = row + k * dr
+                if 0 <= r < self.height:
+                    x = k / (reach + 1.0)
+                    for l in ti.static(range(LANES)):
+                        c = col0 + l + k * dc
+                        z = src[r, ti.min(ti.max(c, 0), self.width - 1)]
+                        # Smooth bumps instead of Gaussians: no exp() in the innermost loop.
+                        y = (z - z0[l]) / sigma_z
+                        wk = (1.0 - x * x) * ti.max(1.0 - y * y, 0.0)
+                        wk = ti.select((z > 0) & (c >= 0) & (c < self.width), wk, 0.0)
+                        total[l] += wk * z
+                        weight[l] += wk
             for l in ti.static(range(LANES)):
-                if col0 + l < self.width:
-                    dst[row, col0 + l] = out[l]
+                out[l] = ti.select(z0[l] > 0, total[l] / ti.max(weight[l], 1e-30), z0[l])
+        for l in ti.static(range(LANES)):
+            if col0 + l < self.width:
+                dst[row, col0 + l] = out[l]
 
     @ti.func
     def _view_point(self, row, col, d, focal):
@@ -673,7 +688,6 @@ class SoftwareRenderer:
     @ti.kernel
     def _shade_surface(self, z: ti.template(), through: ti.template(), focal: ti.f32, v_ref: ti.f32,
                        foam_max: ti.f32):
-        light, half = ti.Vector(LIGHT), ti.Vector(HALFWAY)
         # What depends on the particle alone, once per particle rather than once per pixel: its
         # tint (color_by stays visible), and how much foam it carries. Foam is where the flow breaks:
         # on particles both fast and aerated (under-dense), drawn as a small fleck at the middle of
@@ -686,35 +700,52 @@ class SoftwareRenderer:
             fast = ti.min(ti.max((self.particles.v[i].norm() / v_ref - FOAM_SPEED[0])
                                  / (FOAM_SPEED[1] - FOAM_SPEED[0]), 0.0), 1.0)
             self.surface_look[i] = ti.Vector([tint[0], tint[1], tint[2], foam_max * fast * aerated])
-        for row, col in z:
-            if z[row, col] > 0:
-                p = self._view_point(row, col, z[row, col], focal)
-                dx = self._side(z, p, row, col, 0, 1, focal)
-                dy = self._side(z, p, row, col, -1, 0, focal)  # rows count down, y up
-                n = dx.cross(dy)
-                if n.dot(n) < 1e-24:
-                    n = ti.Vector([0.0, 0.0, 1.0])
-                n *= ti.rsqrt(n.dot(n))
-                if n[2] < 0:
-                    n = -n
-                eye = -p * ti.rsqrt(p.dot(p))
-                cos = ti.max(n.dot(eye), 0.0)
-                fresnel = 0.02 + 0.98 * (1.0 - cos) ** 5
-                reflected = 2.0 * n.dot(eye) * n - eye
-                sky = ti.Vector(HORIZON) + (ti.Vector(ZENITH) - ti.Vector(HORIZON)) * ti.max(reflected[1], 0.0)
-                i = self.owner[row, col]
-                look = self.surface_look[i]
-                tint = ti.Vector([look[0], look[1], look[2]])
-                clear = through[row // THICK_CELL, col // THICK_CELL]
-                water = tint * (1.0 - clear) + ti.Vector(BACKGROUND) * clear
-                c = water * (1.0 - fresnel) + sky * fresnel
-                c += SURFACE_SPECULAR * ti.max(n.dot(half), 0.0) ** 64 + 0.15 * ti.max(n.dot(light), 0.0) * tint
-                s = self.screen[i]
-                u, v = (col + 0.5 - s[0]) / s[3], (row + 0.5 - s[1]) / s[3]
-                fleck = ti.min(ti.max(1.0 - (u * u + v * v) / FOAM_FLECK**2, 0.0), 1.0)
-                foam = look[3] * fleck
-                c = c * (1.0 - foam) + foam * ti.Vector(FOAM)
-                self._put(row, col, ti.min(c, 1.0))
+        # On a CPU only the tiles drawn since the last copy hold water (see _linear_depth).
+        if ti.static(self.tiled):
+            ti.loop_config(block_dim=1)
+            for t in range(self.tiles):
+                if self.changed[t]:
+                    ty, tx = t // self.tiles_x, t % self.tiles_x
+                    for row in range(ty * TILE, ti.min(ty * TILE + TILE, self.height)):
+                        for col in range(tx * TILE, ti.min(tx * TILE + TILE, self.width)):
+                            if z[row, col] > 0:
+                                self._shade_water(z, through, row, col, focal)
+        else:
+            for row, col in z:
+                if z[row, col] > 0:
+                    self._shade_water(z, through, row, col, focal)
+
+    @ti.func
+    def _shade_water(self, z: ti.template(), through: ti.template(), row, col, focal):
+        """A pixel of the water's surface (z > 0): lit from its normal, over what shows through."""
+        light, half = ti.Vector(LIGHT), ti.Vector(HALFWAY)
+        p = self._view_point(row, col, z[row, col], focal)
+        dx = self._side(z, p, row, col, 0, 1, focal)
+        dy = self._side(z, p, row, col, -1, 0, focal)  # rows count down, y up
+        n = dx.cross(dy)
+        if n.dot(n) < 1e-24:
+            n = ti.Vector([0.0, 0.0, 1.0])
+        n *= ti.rsqrt(n.dot(n))
+        if n[2] < 0:
+            n = -n
+        eye = -p * ti.rsqrt(p.dot(p))
+        cos = ti.max(n.dot(eye), 0.0)
+        fresnel = 0.02 + 0.98 * (1.0 - cos) ** 5
+        reflected = 2.0 * n.dot(eye) * n - eye
+        sky = ti.Vector(HORIZON) + (ti.Vector(ZENITH) - ti.Vector(HORIZON)) * ti.max(reflected[1], 0.0)
+        i = self.owner[row, col]
+        look = self.surface_look[i]
+        tint = ti.Vector([look[0], look[1], look[2]])
+        clear = through[row // THICK_CELL, col // THICK_CELL]
+        water = tint * (1.0 - clear) + ti.Vector(BACKGROUND) * clear
+        c = water * (1.0 - fresnel) + sky * fresnel
+        c += SURFACE_SPECULAR * ti.max(n.dot(half), 0.0) ** 64 + 0.15 * ti.max(n.dot(light), 0.0) * tint
+        s = self.screen[i]
+        u, v = (col + 0.5 - s[0]) / s[3], (row + 0.5 - s[1]) / s[3]
+        fleck = ti.min(ti.max(1.0 - (u * u + v * v) / FOAM_FLECK**2, 0.0), 1.0)
+        foam = look[3] * fleck
+        c = c * (1.0 - foam) + foam * ti.Vector(FOAM)
+        self._put(row, col, ti.min(c, 1.0))
 
     # --- obstacles -----------------------------------------------------------------------------
     @ti.func
@@ -809,7 +840,7 @@ class SoftwareRenderer:
 # The surface style's look, in linear RGB.
 THICK_CELL = 4  # pixels per side of a cell of the thickness buffer
 SMOOTHING = 2.0  # the bilateral filter's reach, in sphere radii on screen
-LANES = 8  # pixels the bilateral filter computes side by side (SIMD)
+LANES = 8  # pixels the bilateral filter computes side by side (SIMD); TILE is a multiple of it
 ABSORPTION = (6.0, 2.0, 0.9)  # per metre of water: red goes first
 WATER_DEEP = (0.08, 0.38, 0.62)  # the colour light scattered back by deep water takes
 HORIZON, ZENITH = (0.62, 0.70, 0.78), (0.20, 0.36, 0.62)
