@@ -315,6 +315,12 @@ class SoftwareRenderer:
         return q
 
     @ti.func
+    def _tile_box(self, t):
+        """Tile t's pixels: rows row0..row1 − 1 (counted down), columns col0..col1 − 1."""
+        row0, col0 = (t // self.tiles_x) * TILE, (t % self.tiles_x) * TILE
+        return row0, ti.min(row0 + TILE, self.height), col0, ti.min(col0 + TILE, self.width)
+
+    @ti.func
     def _order_key(self, i):
         """Tiles draw their particles in increasing key: nearest first (3D), highest slot first (2D),
         so that the winner of a pixel usually comes first and the rest are turned away cheaply."""
@@ -372,9 +378,7 @@ class SoftwareRenderer:
                 continue  # no particles now or when last drawn: as it was
             self.last_count[t] = end - start
             self.changed[t] = 1
-            ty, tx = t // self.tiles_x, t % self.tiles_x
-            row0, col0 = ty * TILE, tx * TILE
-            row1, col1 = ti.min(row0 + TILE, self.height), ti.min(col0 + TILE, self.width)
+            row0, row1, col0, col1 = self._tile_box(t)
             for row in range(row0, row1):
                 for col in range(col0, col1):
                     if ti.static(self.dim == 3):  # 2D: the owner alone (every disc is at depth 0)
@@ -575,9 +579,9 @@ class SoftwareRenderer:
             ti.loop_config(block_dim=1)
             for t in range(self.tiles):
                 if self.changed[t]:
-                    ty, tx = t // self.tiles_x, t % self.tiles_x
-                    for row in range(ty * TILE, ti.min(ty * TILE + TILE, self.height)):
-                        for col in range(tx * TILE, ti.min(tx * TILE + TILE, self.width)):
+                    row0, row1, col0, col1 = self._tile_box(t)
+                    for row in range(row0, row1):
+                        for col in range(col0, col1):
                             self._depth_to_z(z, row, col, far)
         else:
             for row, col in z:
@@ -627,10 +631,10 @@ class SoftwareRenderer:
             ti.loop_config(block_dim=1)
             for t in range(self.tiles):
                 if self.changed[t]:
-                    ty, tx = t // self.tiles_x, t % self.tiles_x
-                    for row in range(ty * TILE, ti.min(ty * TILE + TILE, self.height)):
+                    row0, row1, col0, _ = self._tile_box(t)
+                    for row in range(row0, row1):
                         for b in range(TILE // LANES):
-                            self._bilateral_block(src, dst, dr, dc, reach, row, tx * TILE + b * LANES)
+                            self._bilateral_block(src, dst, dr, dc, reach, row, col0 + b * LANES)
         else:
             for row, block in ti.ndrange(self.height, -(-self.width // LANES)):
                 self._bilateral_block(src, dst, dr, dc, reach, row, block * LANES)
@@ -705,9 +709,9 @@ class SoftwareRenderer:
             ti.loop_config(block_dim=1)
             for t in range(self.tiles):
                 if self.changed[t]:
-                    ty, tx = t // self.tiles_x, t % self.tiles_x
-                    for row in range(ty * TILE, ti.min(ty * TILE + TILE, self.height)):
-                        for col in range(tx * TILE, ti.min(tx * TILE + TILE, self.width)):
+                    row0, row1, col0, col1 = self._tile_box(t)
+                    for row in range(row0, row1):
+                        for col in range(col0, col1):
                             if z[row, col] > 0:
                                 self._shade_water(z, through, row, col, focal)
         else:
