@@ -11,7 +11,7 @@ the upper left, and a bright rim where the water meets the air). Particles the b
 
 Every pass is a parallel loop over the particles, the grid's nodes or the frame's pixels, the same
 on a CPU and a GPU (atomic adds into the grid); a frame of the demo's 10k particles at 1280×720
-costs 7.1 ms on one CPU thread, drawn and copied for the window (benchmarks/frames.py).
+costs 6.9 ms on one CPU thread, drawn and copied for the window (benchmarks/frames.py).
 """
 import math
 
@@ -69,6 +69,7 @@ class Water2D:
         self.wet_hi = ti.field(ti.i32, self.nodes[0])
         self.row_cell = ti.field(ti.i32, renderer.height)  # per pixel row (y up): its cell's j
         self.row_frac = ti.field(ti.f32, renderer.height)  # and its place in it
+        self.cell_y = ti.field(ti.i32, self.nodes[1])  # per row of cells: its lowest pixel row (y up)
 
     def draw(self):
         r, view = self.renderer, self.view
@@ -201,45 +202,47 @@ class Water2D:
     @ti.func
     def _compose(self, to_grid):
         """Every pixel once, column by column (a column of the frame is contiguous in memory): the
-        background, or the water interpolated from the four corners of its grid cell. Only the rows
-        of the cells that may hold water (wet_lo to wet_hi, from `_nodes`) are interpolated, with the
-        corners read once per cell; the rest of the column is the background (4.2 ms a frame of the
-        demo became 3.5, one thread)."""
+        background, or the water interpolated from the four corners of its grid cell. A column visits
+        only the cells that may hold water (wet_lo to wet_hi, from `_nodes`), each over its own rows
+        (cell_y), the corners read once; a cell without water at its corners, and the rest of the
+        column, is background, written in plain loops (4.2 ms a frame of the demo became 3.3, one
+        thread)."""
         r = self.renderer
         background = ti.Vector(BACKGROUND)
         for y in range(r.height):  # the rows' cells and fractions, the same in every column
             gy = (r.height - 1 - y) * to_grid[2] + to_grid[3]
             self.row_cell[y] = ti.cast(ti.floor(gy), ti.i32)
             self.row_frac[y] = gy - self.row_cell[y]
+        for j in range(self.nodes[1]):  # cell j's rows: cell_y[j] <= y < cell_y[j + 1] (row_cell rises)
+            lo, hi = 0, r.height
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if self.row_cell[mid] < j:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            self.cell_y[j] = lo
         for col in range(r.width):
             gx = col * to_grid[0] + to_grid[1]
             i = ti.cast(ti.floor(gx), ti.i32)
             fx = gx - i
-            y_lo, y_hi = r.height, -1
+            j_lo, j_hi = 0, -1
             if 0 <= i < self.nodes[0] - 1:
-                j_lo = ti.min(self.wet_lo[i], self.wet_lo[i + 1]) - 1
-                j_hi = ti.max(self.wet_hi[i], self.wet_hi[i + 1])
-                if j_lo <= j_hi:  # rows (counted down) whose gy = row a_y + b_y may fall in j_lo .. j_hi
-                    row_hi = (j_lo - to_grid[3]) / to_grid[2]
-                    row_lo = (j_hi + 1 - to_grid[3]) / to_grid[2]
-                    y_lo = ti.max(ti.cast(ti.floor(r.height - 1 - row_hi), ti.i32) - 1, 0)
-                    y_hi = ti.min(ti.cast(ti.ceil(r.height - 1 - row_lo), ti.i32) + 1, r.height - 1)
-            for y in range(0, ti.min(y_lo, r.height)):
+                j_lo = ti.max(ti.min(self.wet_lo[i], self.wet_lo[i + 1]) - 1, 0)
+                j_hi = ti.min(ti.max(self.wet_hi[i], self.wet_hi[i + 1]), self.nodes[1] - 2)
+            y_end = 0  # the rows below it are drawn
+            if j_lo <= j_hi:
+                y_end = self.cell_y[j_lo]
+            for y in range(0, y_end):
                 r._store(r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
-            j = -1  # the cell whose corners are loaded
-            wet = False
-            bottom, top = ti.Vector.zero(ti.f32, 4), ti.Vector.zero(ti.f32, 4)
-            for y in range(y_lo, y_hi + 1):
-                row, packed = r.height - 1 - y, ti.u32(BACKGROUND_PACKED)
-                jy = self.row_cell[y]
-                if 0 <= jy < self.nodes[1] - 1:
-                    if jy != j:
-                        j = jy
-                        a00, a10 = self.attr[i, j], self.attr[i + 1, j]
-                        a01, a11 = self.attr[i, j + 1], self.attr[i + 1, j + 1]
-                        wet = ti.max(ti.max(a00[0], a10[0]), ti.max(a01[0], a11[0])) > EDGE[0]
-                        bottom, top = a00 * (1 - fx) + a10 * fx, a01 * (1 - fx) + a11 * fx
-                    if wet:
+            for j in range(j_lo, j_hi + 1):
+                y0, y1 = self.cell_y[j], self.cell_y[j + 1]
+                a00, a10 = self.attr[i, j], self.attr[i + 1, j]
+                a01, a11 = self.attr[i, j + 1], self.attr[i + 1, j + 1]
+                if ti.max(ti.max(a00[0], a10[0]), ti.max(a01[0], a11[0])) > EDGE[0]:
+                    bottom, top = a00 * (1 - fx) + a10 * fx, a01 * (1 - fx) + a11 * fx
+                    for y in range(y0, y1):
+                        row, packed = r.height - 1 - y, ti.u32(BACKGROUND_PACKED)
                         fy = self.row_frac[y]
                         a = bottom * (1 - fy) + top * fy
                         t = ti.min(ti.max((a[0] - EDGE[0]) / (EDGE[1] - EDGE[0]), 0.0), 1.0)
@@ -249,8 +252,12 @@ class Water2D:
                             inside = ti.min(ti.max((a[0] - EDGE[1]) / 0.35, 0.0), 1.0)
                             water = ti.Vector([a[1], a[2], a[3]]) / a[0] + RIM * alpha * (1.0 - inside)
                             packed = r._pack(ti.min(background * (1.0 - alpha) + water * alpha, 1.0))
-                r._store(row, col, packed)
-            for y in range(ti.max(y_hi + 1, 0), r.height):
+                        r._store(row, col, packed)
+                else:
+                    for y in range(y0, y1):
+                        r._store(r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
+                y_end = y1
+            for y in range(y_end, r.height):
                 r._store(r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
 
     @ti.func
