@@ -572,25 +572,30 @@ class SoftwareRenderer:
 
     @ti.kernel
     def _linear_depth(self, z: ti.template(), far: ti.f32):
+        self._drawn_pixels(self._depth_to_z, z, self.depth, far)
+
+    @ti.func
+    def _depth_to_z(self, z: ti.template(), depth: ti.template(), row, col, far):
+        q = depth[row, col]
+        z[row, col] = 0.0 if q == EMPTY else q / (DEPTH_LEVELS - 1) * far
+
+    @ti.func
+    def _drawn_pixels(self, task: ti.template(), a: ti.template(), b: ti.template(), value):
+        """task(a, b, row, col, value) at every pixel of the surface's buffers that may have changed.
+        On a CPU only the tiles drawn since the last copy (the depth's linearisation 1.1 -> 0.6 ms a
+        3D frame): elsewhere no particle is, nor was when the tile was last drawn, so z holds 0 there
+        from then (the filter keeps 0 at 0). On a GPU the whole frame."""
         if ti.static(self.tiled):
-            # Only the tiles drawn since the last copy (1.1 -> 0.6 ms a 3D frame): elsewhere no
-            # particle is, nor was when the tile was last drawn, so z holds 0 there from then (the
-            # filter keeps 0 at 0).
             ti.loop_config(block_dim=1)
             for t in range(self.tiles):
                 if self.changed[t]:
                     row0, row1, col0, col1 = self._tile_box(t)
                     for row in range(row0, row1):
                         for col in range(col0, col1):
-                            self._depth_to_z(z, row, col, far)
+                            task(a, b, row, col, value)
         else:
-            for row, col in z:
-                self._depth_to_z(z, row, col, far)
-
-    @ti.func
-    def _depth_to_z(self, z: ti.template(), row, col, far):
-        q = self.depth[row, col]
-        z[row, col] = 0.0 if q == EMPTY else q / (DEPTH_LEVELS - 1) * far
+            for row, col in self.depth:
+                task(a, b, row, col, value)
 
     @ti.kernel
     def _thickness(self, thick: ti.template()):
@@ -626,7 +631,7 @@ class SoftwareRenderer:
         # compiler can vectorise: a pixel at a time took 1.3x as long (one thread), 16 lanes 10% less
         # for three times the compile time. A run of LANES empty pixels (most of a frame) is copied.
         # On a CPU only the tiles drawn since the last copy: elsewhere src and dst hold 0 (see
-        # _linear_depth).
+        # _drawn_pixels).
         if ti.static(self.tiled):
             ti.loop_config(block_dim=1)
             for t in range(self.tiles):
@@ -704,20 +709,12 @@ class SoftwareRenderer:
             fast = ti.min(ti.max((self.particles.v[i].norm() / v_ref - FOAM_SPEED[0])
                                  / (FOAM_SPEED[1] - FOAM_SPEED[0]), 0.0), 1.0)
             self.surface_look[i] = ti.Vector([tint[0], tint[1], tint[2], foam_max * fast * aerated])
-        # On a CPU only the tiles drawn since the last copy hold water (see _linear_depth).
-        if ti.static(self.tiled):
-            ti.loop_config(block_dim=1)
-            for t in range(self.tiles):
-                if self.changed[t]:
-                    row0, row1, col0, col1 = self._tile_box(t)
-                    for row in range(row0, row1):
-                        for col in range(col0, col1):
-                            if z[row, col] > 0:
-                                self._shade_water(z, through, row, col, focal)
-        else:
-            for row, col in z:
-                if z[row, col] > 0:
-                    self._shade_water(z, through, row, col, focal)
+        self._drawn_pixels(self._shade_if_water, z, through, focal)
+
+    @ti.func
+    def _shade_if_water(self, z: ti.template(), through: ti.template(), row, col, focal):
+        if z[row, col] > 0:
+            self._shade_water(z, through, row, col, focal)
 
     @ti.func
     def _shade_water(self, z: ti.template(), through: ti.template(), row, col, focal):
