@@ -89,9 +89,11 @@ def interleave(sims, block: int, reps: int, clock=time.perf_counter):
 
 
 def init_taichi():
-    import taichi as ti
+    """Taichi as this checkout's runtime starts it (its CPU workers held to cores: runtime.py)."""
+    sys.path.insert(0, str(ROOT))
+    from taichi_sph import runtime
 
-    ti.init(arch=ti.cpu, log_level=ti.ERROR)
+    runtime.init("cpu")
 
 
 def split_sets(argv):

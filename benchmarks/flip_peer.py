@@ -63,12 +63,11 @@ def main():
     node = shutil.which("node")
     if args.peer and not (node and Path(args.peer).is_file()):
         sys.exit(f"error: --peer needs Node on the PATH and the file {args.peer}")
-    import taichi as ti
-
+    from taichi_sph import runtime
     from taichi_sph.config import resolve
     from taichi_sph.simulation import Scene
 
-    ti.init(arch=ti.cpu, log_level=ti.ERROR, **({"cpu_max_num_threads": args.threads} if args.threads else {}))
+    runtime.init("cpu", threads=args.threads or None)
     sim = Scene(resolve(scene(), source="benchmarks/flip_peer.py"))
     sim.advance(3)  # compiles
     best = {"flip": 0.0, "peer": 0.0}

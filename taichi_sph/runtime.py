@@ -1,5 +1,7 @@
-"""Starting Taichi on the requested backend, quietly, and saying so when it falls back."""
+"""Starting Taichi on the requested backend, quietly, saying so when it falls back, and on a CPU
+holding each of its worker threads to a core of its own."""
 import contextlib
+import os
 import sys
 import threading
 
@@ -34,8 +36,78 @@ def init(arch: str = "cpu", debug: bool = False, kernel_profiler: bool = False,
                 default_fp=ti.f32, kernel_profiler=kernel_profiler,
                 **({"cpu_max_num_threads": threads} if threads else {}))
     actual = ti.lang.impl.current_cfg().arch.name
+    if actual in ("x64", "arm64"):
+        pin_workers(threads or os.cpu_count() or 1)
     # Report backends by the names `--arch` takes (docs/cli.md).
     _started = "cpu" if actual in ("x64", "arm64") else actual
     if arch != "cpu" and _started == "cpu":
         print(f"warning: the {arch} backend is not available here; running on the CPU", file=sys.stderr)
     return _started
+
+
+# --- CPU worker threads --------------------------------------------------------------------------
+# Taichi's CPU backend runs a parallel loop on a pool of worker threads that sleep between loops.
+# Left to the scheduler on the 2-core VM here, a loop's second worker was often woken on the core of
+# the first and found the work done (a loop of 4 blocks, 3.8 ms: all of it on one worker), so flip's
+# 2D step ran on 1.01 cores. Held to a core each (benchmarks/threads.py, interleaved in one process):
+# flip 2D 3.46 -> 2.50 ms a step (1.39x, 1.41 cores); flip 3D 30k 1.01-1.18x; muller03 3D 0.99x.
+# Only with two or more workers: a one-thread runtime (the window's two processes) keeps its worker free.
+PIN_ENV = "TAICHI_SPH_PIN_THREADS"  # "0": leave the workers to the scheduler
+
+
+def _cpu_ns() -> dict[int, int]:
+    """Each thread of this process: the nanoseconds it has run (Linux's schedstat)."""
+    out = {}
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            with open(f"/proc/self/task/{tid}/schedstat") as f:
+                out[int(tid)] = int(f.read().split()[0])
+        except (OSError, ValueError, IndexError):
+            pass
+    return out
+
+
+def worker_threads(count: int) -> list[int]:
+    """The native ids of Taichi's `count` CPU worker threads (Linux only; [] elsewhere): the threads
+    that run a parallel loop of busy work. One loop often runs on one worker only (the other is
+    woken on the same core and finds the work done), so loops run until `count` have been seen."""
+    if not os.path.isdir("/proc/self/task"):
+        return []
+    work = ti.field(ti.f32, 8192)
+
+    @ti.kernel
+    def busy():
+        for i in range(8192):  # 16 blocks of Taichi's 512 iterations, ~1 ms in all
+            s = work[i]
+            for _ in range(40):
+                s = ti.sin(s) + 0.5
+            work[i] = s
+
+    busy()  # compiled outside the measured loops
+    me, seen = threading.get_native_id(), set()
+    for _ in range(20):
+        before = _cpu_ns()
+        busy()
+        ti.sync()
+        after = _cpu_ns()
+        seen |= {t for t, ns in after.items() if t != me and ns - before.get(t, ns) > 50_000}
+        if len(seen) >= count:
+            break
+    return sorted(seen)
+
+
+def pin_workers(threads: int) -> list[int]:
+    """Hold each of Taichi's CPU worker threads to a core of its own (round robin over the cores this
+    process may use); returns the workers pinned."""
+    if threads < 2 or os.environ.get(PIN_ENV, "1") == "0" or not hasattr(os, "sched_setaffinity"):
+        return []
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) < 2:
+        return []
+    workers = worker_threads(threads)
+    for k, tid in enumerate(workers):
+        try:
+            os.sched_setaffinity(tid, {cpus[k % len(cpus)]})
+        except OSError:
+            return []
+    return workers
