@@ -242,7 +242,7 @@ def _batch(sweep, path, out, mine, todo, jobs, arch, quiet, overwrite) -> int:
             while pending or running:
                 while pending and len(running) < jobs and stop.signum is None:
                     run = pending.pop(0)
-                    running[run.name] = (run, _start(run, sweep, out, arch, overwrite))
+                    running[run.name] = (run, _start(run, sweep, out, arch, overwrite, jobs))
                     started_at[run.name] = time.perf_counter()
                     write_summary(sweep, out, running)
                 for name, (run, proc) in list(running.items()):
@@ -274,7 +274,7 @@ def _batch(sweep, path, out, mine, todo, jobs, arch, quiet, overwrite) -> int:
     return 3 if "diverged" in statuses else 0
 
 
-def _start(run: Run, sweep: Sweep, out: str, arch: str | None, overwrite: bool) -> subprocess.Popen:
+def _start(run: Run, sweep: Sweep, out: str, arch: str | None, overwrite: bool, jobs: int) -> subprocess.Popen:
     folder = run.dir(out)
     os.makedirs(folder, exist_ok=True)
     if outdir.listed(folder, "summary.json"):  # an old result must not stand for this run meanwhile
@@ -292,8 +292,13 @@ def _start(run: Run, sweep: Sweep, out: str, arch: str | None, overwrite: bool) 
     log = open_file(os.path.join(folder, "run.log"), "w")
     with log:
         # A session of its own: a Ctrl-C at the terminal reaches the batch, which stops each worker once.
+        # Runs side by side leave their CPU workers to the scheduler (runtime.pin_workers): held to
+        # cores, two processes' workers share every core (the test suite's two processes: 6% slower).
+        from .runtime import PIN_ENV  # (here: the batch itself never starts Taichi)
+
+        env = {**os.environ, PIN_ENV: "0"} if jobs > 1 else None
         return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-                                start_new_session=True)
+                                start_new_session=True, env=env)
 
 
 def _stop_all(running: dict):

@@ -5,6 +5,10 @@ import pytest
 
 from taichi_sph import runtime
 
+# The suite runs as two processes on the cores (pytest-xdist). Their CPU workers are left to the
+# scheduler: held to cores, each process's workers shared both cores with the other's, and the suite
+# took 373 s instead of 352. test_runtime.py checks the pinning in a process of its own.
+os.environ.setdefault(runtime.PIN_ENV, "0")
 runtime.init("cpu")
 
 IN_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
