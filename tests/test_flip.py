@@ -124,8 +124,7 @@ def test_water_thrown_against_the_lid_falls_off_it():
     assert at_the_lid(0.1) >= 0.3 * sim.n  # it strikes the lid
     assert at_the_lid(0.25) == 0
     # The control: the same throw with the pressure allowed below zero.
-    solve = type(sim.solver).solve
-    sim.solver.solve = lambda p, rhs, sweeps, positive: solve(sim.solver, p, rhs, sweeps, False)
+    sim.solver.pressure_floor[None] = -1e30
     assert at_the_lid(0.25) >= 0.3 * sim.n
 
 

@@ -129,6 +129,11 @@ THETA_MIN = 0.01  # the nearest the surface may come to a fluid cell's centre, i
 GAP = 0.95  # of Δx: the separation parts pairs closer than this
 
 
+def whole_launches(sweeps: int) -> int:
+    """`sweeps` rounded up to whole launches of SWEEPS_PER_LAUNCH, at least one."""
+    return max(1, math.ceil(sweeps / SWEEPS_PER_LAUNCH)) * SWEEPS_PER_LAUNCH
+
+
 @ti.data_oriented
 class FLIP(Solver):
     name = "flip"
@@ -153,6 +158,8 @@ class FLIP(Solver):
         self.apic = config["flip"]["transfer"] == "apic"
         self.flip_ratio = ti.field(ti.f32, ())
         self.iterations = ti.field(ti.i32, ())
+        # The least pressure: 0, water pushes on a wall but cannot pull on it (tests lower it).
+        self.pressure_floor = ti.field(ti.f32, ())
         self.drift = ti.field(ti.f32, ())
         self.separation = ti.field(ti.f32, ())
         self.live.update({"flip.flip_ratio": self.flip_ratio, "flip.pressure_iterations": self.iterations,
@@ -198,7 +205,8 @@ class FLIP(Solver):
         # The pressure is the grid's, sampled by the transfer back; refresh() reorders the particles
         # between steps (its own rebuild), which must not part a particle from its pressure.
         grid.carry(particles.pressure)
-        # On a CPU the sweeps and the scatter to the grid run serially (sweep, particles_to_grid).
+        # On a CPU the sweeps and the scatter to the grid run serially (serial_sweeps,
+        # particles_to_grid), and the step is one launch (_cpu_step).
         self.serial = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
         self._solid_ready = False
         self._cold = True  # the pressure holds no last step's solve
@@ -467,7 +475,7 @@ class FLIP(Solver):
     @ti.func
     def sweep(self, p: ti.template(), rhs: ti.template(), positive: ti.template()):
         """One red-black SOR sweep: the fluid cells of one colour, then of the other. `positive`:
-        p is kept ≥ 0 (projected SOR)."""
+        p is kept ≥ the pressure's floor, 0 (projected SOR)."""
         for colour in ti.static(range(2)):
             for k in range(self.fluid_count[colour]):
                 I = self.fluid_cells[colour, k]
@@ -479,7 +487,7 @@ class FLIP(Solver):
                 if diag > 0:
                     p[I] += SOR * ((rhs[I] + off) / diag - p[I])
                     if ti.static(positive):
-                        p[I] = ti.max(p[I], 0.0)
+                        p[I] = ti.max(p[I], self.pressure_floor[None])
 
     @ti.kernel
     def _sweeps(self, p: ti.template(), rhs: ti.template(), positive: ti.template()):
@@ -487,26 +495,21 @@ class FLIP(Solver):
         for _ in ti.static(range(SWEEPS_PER_LAUNCH)):
             self.sweep(p, rhs, positive)
 
-    @ti.kernel
-    def _serial_sweeps(self, p: ti.template(), rhs: ti.template(), positive: ti.template(),
-                       sweeps: ti.i32):
+    @ti.func
+    def serial_sweeps(self, p: ti.template(), rhs: ti.template(), positive: ti.template(), sweeps):
         # A CPU: one sweep over a few thousand cells costs less than waking the thread pool (4x faster
-        # serial, measured on 2 cores), so every sweep runs in one serial loop: one task to compile
-        # and one launch, where the unrolled form compiles 2 SWEEPS_PER_LAUNCH tasks (1.3 s of a 2D
-        # scene's 6 s compile, twice that in 3D). The cells are visited in the same order.
+        # serial, measured on 2 cores), so every sweep runs in one serial loop: one task to compile,
+        # where the unrolled form compiles 2 SWEEPS_PER_LAUNCH tasks (1.3 s of a 2D scene's 6 s
+        # compile, twice that in 3D). The cells are visited in the same order.
         ti.loop_config(serialize=True)
         for _ in range(sweeps):
             self.sweep(p, rhs, positive)
 
     def solve(self, p, rhs, sweeps: int, positive: bool):
-        """`sweeps` red-black sweeps of p (kept ≥ 0 where `positive`), rounded up to whole launches
-        of SWEEPS_PER_LAUNCH on every backend (so that a CPU and a GPU take the same sweeps)."""
-        launches = max(1, math.ceil(sweeps / SWEEPS_PER_LAUNCH))
-        if self.serial:
-            self._serial_sweeps(p, rhs, positive, launches * SWEEPS_PER_LAUNCH)
-        else:
-            for _ in range(launches):
-                self._sweeps(p, rhs, positive)
+        """`sweeps` (whole launches of them) red-black sweeps of p on a GPU, kept ≥ the pressure's
+        floor where `positive`."""
+        for _ in range(sweeps // SWEEPS_PER_LAUNCH):
+            self._sweeps(p, rhs, positive)
 
     @ti.func
     def face_gradient(self, p: ti.template(), I, a: ti.template()):
@@ -597,28 +600,48 @@ class FLIP(Solver):
             self.particles.pressure[i] = self.rest_density * p / self.dt[None]
 
     # --- the step -------------------------------------------------------------------------------
-    @ti.kernel
-    def _to_grid(self):
+    @ti.func
+    def to_grid(self):
         self.grid.build()
         self.separate()
         self.particles_to_grid()
         self.prepare_solve()
 
-    @ti.kernel
-    def _to_particles(self):
+    @ti.func
+    def to_particles(self):
         self.project()
         self.grid_to_particles()
         self.advect()
 
+    @ti.kernel
+    def _to_grid(self):
+        self.to_grid()
+
+    @ti.kernel
+    def _to_particles(self):
+        self.to_particles()
+
+    @ti.kernel
+    def _cpu_step(self, sweeps: ti.i32):
+        # A CPU: the whole step in one launch (benchmarks/ab.py against four launches: the 2D demo
+        # 1.08-1.11x, the 3D dam break 1.02x).
+        self.to_grid()
+        self.serial_sweeps(self.pressure, self.rhs, True, sweeps)
+        self.serial_sweeps(self.spread, self.rhs_spread, False, SWEEPS_PER_LAUNCH)
+        self.to_particles()
+
     def step(self):
         if not self._solid_ready:
             self._init_solid()
-        self._to_grid()
         # The first step after a reset has no last step's pressure to start from: it solves to the
         # hydrostatic profile (a deep column needs ~its depth in cells of sweeps), so that a fluid at
         # rest is not set moving by the solve's residual.
-        sweeps = int(self.iterations[None]) * (COLD_START if self._cold else 1)
+        sweeps = whole_launches(int(self.iterations[None]) * (COLD_START if self._cold else 1))
         self._cold = False
+        if self.serial:
+            self._cpu_step(sweeps)
+            return
+        self._to_grid()
         self.solve(self.pressure, self.rhs, sweeps, positive=True)
         # The drift's potential has both signs; its source is local: a launch's sweeps resolve it.
         self.solve(self.spread, self.rhs_spread, SWEEPS_PER_LAUNCH, positive=False)
