@@ -49,8 +49,9 @@ def init(arch: str = "cpu", debug: bool = False, kernel_profiler: bool = False,
 # Taichi's CPU backend runs a parallel loop on a pool of worker threads that sleep between loops.
 # Left to the scheduler on the 2-core VM here, a loop's second worker was often woken on the core of
 # the first and found the work done (a loop of 4 blocks, 3.8 ms: all of it on one worker), so flip's
-# 2D step ran on 1.01 cores. Held to a core each (benchmarks/threads.py, interleaved in one process):
-# flip 2D 3.46 -> 2.50 ms a step (1.39x, 1.41 cores); flip 3D 30k 1.01-1.18x; muller03 3D 0.99x.
+# 2D step ran on 1.04 cores. Held to a core each (benchmarks/threads.py, alternating processes):
+# flip 2D 3.59 -> 2.49 ms a step (1.44x, 1.41 cores), muller03 2D 1.14x, dfsph 2D 1.14x; in 3D,
+# where a loop runs for milliseconds, 0.97-1.00x (README, Performance).
 # Only with two or more workers: a one-thread runtime (the window's two processes) keeps its worker free.
 PIN_ENV = "TAICHI_SPH_PIN_THREADS"  # "0": leave the workers to the scheduler
 
