@@ -16,6 +16,12 @@ each, the bound lifted for the test): CFL 3.0 5.9% / 12.2%; with the advection i
 sub-steps through the same grid 1.8% / 3.7%, in 4 1.6% / 3.5%, 2 and 96 sweeps 1.6% / 4.8%;
 CFL 4.0 diverged with 32 sweeps (with 4 advection sub-steps too), 96 sweeps 4.1% / 9.6%. Sub-stepped
 advection helps but does not bring a longer step under the 1% target: the step stays at 2.0.
+Once more in issue 20's last round (the demo, 3 s, one run each): CFL 3.0 in 2 advection sub-steps
+2.15% / 5.0%, in 3 1.66% / 5.0% (with drift 0.45 or 0.2, 64 sweeps, or a gap of 0.99 Δx: 1.7-2.6%);
+the separation and the advection both in 2 sub-steps through the step's one grid 1.32% / 4.5%, at
+CFL 4.0 3.9% / 26%, at 5.0 (3 sub-steps) 7.7% / 41%. The compression is not the particles' disorder
+within a step, which the extra separations part, but the flow that a step's grid does not yet see:
+fluid crossing into cells that were air, and the impact on a wall.
 """
 from ..config.scales import advective_bound, reference_speed, round_sig
 from .spec import SolverSpec
