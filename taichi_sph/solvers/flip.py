@@ -206,7 +206,7 @@ class FLIP(Solver):
         # between steps (its own rebuild), which must not part a particle from its pressure.
         grid.carry(particles.pressure)
         # On a CPU the sweeps and the scatter to the grid run serially (serial_sweeps,
-        # particles_to_grid), and the step is one launch (_cpu_step).
+        # particles_to_grid), and the solves and the particle half are one launch (_solve_to_particles).
         self.serial = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
         self._solid_ready = False
         self._cold = True  # the pressure holds no last step's solve
@@ -601,13 +601,6 @@ class FLIP(Solver):
 
     # --- the step -------------------------------------------------------------------------------
     @ti.func
-    def to_grid(self):
-        self.grid.build()
-        self.separate()
-        self.particles_to_grid()
-        self.prepare_solve()
-
-    @ti.func
     def to_particles(self):
         self.project()
         self.grid_to_particles()
@@ -615,17 +608,21 @@ class FLIP(Solver):
 
     @ti.kernel
     def _to_grid(self):
-        self.to_grid()
+        self.grid.build()
+        self.separate()
+        self.particles_to_grid()
+        self.prepare_solve()
 
     @ti.kernel
     def _to_particles(self):
         self.to_particles()
 
     @ti.kernel
-    def _cpu_step(self, sweeps: ti.i32):
-        # A CPU: the whole step in one launch (benchmarks/ab.py against four launches: the 2D demo
-        # 1.08-1.11x, the 3D dam break 1.02x).
-        self.to_grid()
+    def _solve_to_particles(self, sweeps: ti.i32):
+        # A CPU: both solves and the particle half in one launch (benchmarks/ab.py against a launch
+        # each, the 2D demo: 1.05-1.06x). The whole step in one launch was 1.08x, but a 3D scene's
+        # first step then compiled in 12.3 s instead of 6.7 (this: 7.1 s; the grid half with the
+        # solves: 1.06-1.07x, 7.3-8.1 s).
         self.serial_sweeps(self.pressure, self.rhs, True, sweeps)
         self.serial_sweeps(self.spread, self.rhs_spread, False, SWEEPS_PER_LAUNCH)
         self.to_particles()
@@ -638,10 +635,10 @@ class FLIP(Solver):
         # rest is not set moving by the solve's residual.
         sweeps = whole_launches(int(self.iterations[None]) * (COLD_START if self._cold else 1))
         self._cold = False
-        if self.serial:
-            self._cpu_step(sweeps)
-            return
         self._to_grid()
+        if self.serial:
+            self._solve_to_particles(sweeps)
+            return
         self.solve(self.pressure, self.rhs, sweeps, positive=True)
         # The drift's potential has both signs; its source is local: a launch's sweeps resolve it.
         self.solve(self.spread, self.rhs_spread, SWEEPS_PER_LAUNCH, positive=False)
