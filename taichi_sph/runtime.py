@@ -35,9 +35,10 @@ def init(arch: str = "cpu", debug: bool = False, kernel_profiler: bool = False,
         ti.init(arch=ARCHS[arch], debug=debug, log_level=ti.ERROR, enable_fallback=True,
                 default_fp=ti.f32, kernel_profiler=kernel_profiler,
                 **({"cpu_max_num_threads": threads} if threads else {}))
-    actual = ti.lang.impl.current_cfg().arch.name
+    cfg = ti.lang.impl.current_cfg()
+    actual = cfg.arch.name
     if actual in ("x64", "arm64"):
-        pin_workers(threads or os.cpu_count() or 1)
+        pin_workers(cfg.cpu_max_num_threads)  # `threads`, TI_CPU_MAX_NUM_THREADS or one per core
     # Report backends by the names `--arch` takes (docs/cli.md).
     _started = "cpu" if actual in ("x64", "arm64") else actual
     if arch != "cpu" and _started == "cpu":
