@@ -109,6 +109,10 @@ Choices where the papers are silent (or differ):
   306-324 with p ≥ 0; benchmarks/artefacts.py). Before the surge reaches a wall nothing is pulled, so
   the dam break's front is the same (validate at a/20 and a/40: 0.3362 both ways); mean compression
   over the demo's 3 s 0.81-0.95% (0.85-0.88% before).
+- Sweeps: 32 a step (`flip.pressure_iterations`), warm-started. Halved, measured on the demo (3 s,
+  mean / worst-frame compression at dt ×0.99, 1, 1.01, and with boundary particles): 32 sweeps
+  0.85-0.95% / 1.5-1.8%, 16 sweeps 0.85-1.03% / 1.35-1.9%, one run over the 1% target, for 0.14 ms
+  of a 2.4 ms step on 2 cores; kept at 32.
 - Viscosity: none beyond PIC's share (the fluid is water-like; `fluid.viscosity` is not read).
 """
 import math
