@@ -24,10 +24,11 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import ab  # noqa: E402
 
 SCENES = {2: ROOT / "configs" / "dam_break_2d.toml", 3: ROOT / "configs" / "dam_break_3d.toml"}
-# Steps per timed block and before timing, per solver: about the same wall time each (flip's step is
-# 30-50 of muller03's); the warm-up covers the first steps of the collapse.
-BLOCK = {"muller03": 50, "pbf": 6, "dfsph": 6, "flip": 3}
-WARM = {"muller03": 100, "pbf": 15, "dfsph": 15, "flip": 5}
+# Steps per timed block and before timing, per solver: blocks of 50-860 ms each (a step on the 2-core
+# EPYC, 2D / 3D: muller03 1 / 11 ms, pbf 10 / 144, dfsph 11 / 124, flip 2.4 / 14; flip's blocks of 3
+# steps, 7 ms in 2D, read 1.57-1.63x in two runs); the warm-up covers the first steps of the collapse.
+BLOCK = {"muller03": 50, "pbf": 6, "dfsph": 6, "flip": 20}
+WARM = {"muller03": 100, "pbf": 15, "dfsph": 15, "flip": 20}
 
 
 def reference() -> tuple[str, str]:
