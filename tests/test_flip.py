@@ -152,3 +152,35 @@ def test_a_saved_state_carries_the_density_of_its_positions():
     r = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=-1)
     brute = sim.solver.mass * np.where(r < h, w(r), 0.0).sum(axis=1)
     assert np.percentile(np.abs(stale[order] / brute - 1.0), 99) > 0.01
+
+
+def test_the_scatters_stripes_of_one_parity_never_write_the_same_node():
+    """On a CPU the scatter to the grid runs by stripes of the SPH grid's cells (along x), in
+    parallel without atomics, the even stripes adding into one copy of the sums and the odd ones into
+    another: two stripes of one parity must never write the same face or cell. Here the particles are thrown at random into a clump (the separation's pushes are largest) and
+    each stripe's written x-range is derived from where its particles are scattered: the cells c − 1
+    to c + 1 around each one's cell c."""
+    raw = scene(2, [{"lower": [0.0, 0.0], "upper": [0.4, 0.3]}], simulation__solver="flip",
+                fluid__spacing=0.01, domain__upper=[1.0, 0.5])
+    sim = Scene(resolve(raw, source="<test>"))
+    solver, grid, n = sim.solver, sim.grid, sim.n
+    x = sim.particles.x.to_numpy()
+    rng = np.random.default_rng(1)
+    x[:n] = [0.3, 0.01] + rng.random((n, 2)) * [0.25, 0.25]  # half the area at random: pairs overlap
+    sim.particles.x.from_numpy(x)
+    solver._init_solid()
+    solver._to_grid()  # the grid's build and the separation's push: where the scatter finds them
+    x = sim.particles.x.to_numpy()[:n]  # where they were scattered
+    slot_cell = np.searchsorted(grid.cell_start.to_numpy(), np.arange(n), side="right") - 1
+    column = slot_cell % grid.res[0]  # each slot's cell when the stripes were cut
+    flip_cell = np.clip(np.floor((x[:, 0] - solver.lower[0]) / solver.dx[0]).astype(int), 0, solver.res[0] - 1)
+
+    def overlaps(width: int) -> int:
+        stripe = column // width
+        lo = {k: flip_cell[stripe == k].min() - 1 for k in np.unique(stripe)}
+        hi = {k: flip_cell[stripe == k].max() + 1 for k in lo}
+        return sum(hi[k] >= lo[k + 2] for k in lo if k + 2 in lo)
+
+    assert np.abs(solver.dp.to_numpy()[:n]).max() > 0.4 * solver.gap  # the pushes are large
+    assert overlaps(solver.stripe) == 0
+    assert overlaps(1) > 0  # the control: stripes one cell wide would write the same nodes

@@ -131,6 +131,7 @@ SWELL_BAND = 0.08  # an inner cell's particles this far below ρ0 on average are
 COLD_START = 8  # times the sweeps, in the first step after a reset
 THETA_MIN = 0.01  # the nearest the surface may come to a fluid cell's centre, in cells (conditioning)
 GAP = 0.95  # of Δx: the separation parts pairs closer than this
+STRIPE_SPREAD = 512  # iterations a stripe of the CPU's scatter is given (see _scatter_stripes)
 
 
 def whole_launches(sweeps: int) -> int:
@@ -191,7 +192,10 @@ class FLIP(Solver):
         faces = [tuple(n + (a == b) for b, n in enumerate(self.res)) for a in range(dim)]
         self.u = [ti.field(ti.f32, f) for f in faces]  # u[a]: velocity component a on the a-faces
         self.u_old = [ti.field(ti.f32, f) for f in faces]
-        self.weight = [ti.field(ti.f32, f) for f in faces]
+        # The scatter's sums, in two copies (the stripes of one parity add into one: _scatter_stripes):
+        # per face (Σ w u_a, Σ w), per cell (fill, compression, excess, members).
+        self.face_sums = [ti.Vector.field(2, ti.f32, (2,) + f) for f in faces]
+        self.cell_sums = ti.Vector.field(4, ti.f32, (2,) + res)
         self.u_drift = [ti.field(ti.f32, f) for f in faces]  # −∂q/∂x_a on the a-faces
         # Fluid cells by colour (red-black): compact lists, so a sweep visits only the fluid.
         self.fluid_cells = ti.Vector.field(dim, ti.i32, (2, math.prod(self.res)))
@@ -209,9 +213,17 @@ class FLIP(Solver):
         # The pressure is the grid's, sampled by the transfer back; refresh() reorders the particles
         # between steps (its own rebuild), which must not part a particle from its pressure.
         grid.carry(particles.pressure)
-        # On a CPU the sweeps and the scatter to the grid run serially (serial_sweeps,
-        # particles_to_grid), and the solves and the particle half are one launch (_solve_to_particles).
+        # On a CPU the sweeps run serially (serial_sweeps), the scatter to the grid in parallel
+        # without atomics (_scatter_stripes), and the solves and the particle half are one launch
+        # (_solve_to_particles).
         self.serial = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
+        # The scatter's stripes: columns of the SPH grid's cells (the particles are sorted by cell, a
+        # row along x contiguous). A particle moves at most a gap after the grid's build (the
+        # separation's push is at most half of one) and writes nodes up to a cell from its own: the
+        # stripe between two of one parity is wider than both their reaches (tests/test_flip.py).
+        reach = 2.0 * self.gap + 4.0 * self.dx[0]
+        self.stripe = int(reach // grid.cell_size) + 1
+        self.stripes = math.ceil(grid.res[0] / self.stripe)
         self._solid_ready = False
         self._cold = True  # the pressure holds no last step's solve
 
@@ -270,7 +282,7 @@ class FLIP(Solver):
         return ti.select(x > hi, hi - ti.min(x - hi, r), x)
 
     @ti.func
-    def deposit_fill(self, x, c):
+    def deposit_fill(self, x, c, copy):
         """Add the particle's square (Δx wide, centred on x, in cell c) to the cells it overlaps: per
         axis its own cell and at most one neighbour (Δx is at most a cell). A part beyond the
         container (never, with the keep-off) stays in c."""
@@ -292,7 +304,7 @@ class FLIP(Solver):
             for b in ti.static(range(self.dim)):
                 w *= own[b] + off[b] * (1.0 - 2.0 * own[b])  # the neighbour's part where off is 1
             if w > 0:
-                self.fill[c + off * step] += w / self.rest_count
+                self._acc(self.cell_sums, copy, c + off * step, ti.Vector([w / self.rest_count, 0.0, 0.0, 0.0]))
 
     # --- 5. particles ---------------------------------------------------------------------------
     @ti.func
@@ -369,47 +381,78 @@ class FLIP(Solver):
 
     # --- 2. particles to grid -------------------------------------------------------------------
     @ti.func
-    def particles_to_grid(self):
+    def _acc(self, field: ti.template(), copy, I, value):
+        """field[copy, I] += value: a plain load and store on a CPU (no other thread writes there:
+        _scatter_stripes), an atomic add on a GPU."""
+        at = ti.Vector([copy] + [I[b] for b in ti.static(range(self.dim))])
+        if ti.static(self.serial):
+            field[at] = field[at] + value
+        else:
+            field[at] += value
+
+    @ti.func
+    def _scatter(self, i, copy):
+        """Particle i's body forces, then its velocity to the faces, its square to the fill, its
+        compression to its cell, in the sums' `copy`."""
+        dt, g = self.dt[None], self.gravity[None]
+        x, v = self.particles.x[i], self.particles.v[i]
+        v += dt * (g + self.forcing.acceleration(x, v))  # body forces, before the projection
+        self.particles.v[i] = v
         for a in ti.static(range(self.dim)):
-            for I in ti.grouped(self.u[a]):
-                self.u[a][I] = 0.0
-                self.weight[a][I] = 0.0
+            base, frac = self._face_stencil(x, a)
+            for off in ti.grouped(ti.ndrange(*([2] * self.dim))):
+                w = self._corner_weight(frac, off)
+                u = v[a]
+                if ti.static(self.apic):  # u_a at the face, extrapolated along ∇u_a
+                    u += self.c[a][i].dot((off - frac) * ti.Vector(self.dx))
+                self._acc(self.face_sums[a], copy, base + off, ti.Vector([w * u, w]))
+        c = self.cell_of(x)
+        self.deposit_fill(x, c, copy)
+        e = self.particles.density[i] / self.rest_density - 1.0
+        self._acc(self.cell_sums, copy, c, ti.Vector([0.0, ti.max(e - DEAD_BAND, 0.0), e, 1.0]))
+
+    @ti.func
+    def _scatter_stripes(self):
+        """The scatter on a CPU, in parallel without atomics: by stripes, each stripe's particles in
+        order, the even stripes adding into one copy of the sums and the odd ones into the other (two
+        stripes of one parity never write the same node), so the sums do not depend on the threads.
+        Against the serial scatter (0.50 ms of the 2D demo's 2.4 ms step on 2 threads), benchmarks/ab.py:
+        the 2D demo 1.085x, the 3D dam break 1.07x. The even and then the odd stripes into one copy,
+        two loops, compiled the scatter twice (the 3D first step 2.4 s longer). A loop of fewer than
+        1024 iterations runs on one Taichi CPU worker (blocks of at least 512): each stripe is given
+        STRIPE_SPREAD iterations, one of which does its work."""
+        res0, rows = self.grid.res[0], self.grid.num_cells // self.grid.res[0]
+        for t in range(STRIPE_SPREAD * self.stripes):
+            if t % STRIPE_SPREAD == 0:
+                k = t // STRIPE_SPREAD
+                c0, c1 = k * self.stripe, ti.min((k + 1) * self.stripe, res0)
+                for row in range(rows):
+                    for i in range(self.grid.cell_start[row * res0 + c0], self.grid.cell_start[row * res0 + c1]):
+                        self._scatter(i, k % 2)
+
+    @ti.func
+    def particles_to_grid(self):
         for I in ti.grouped(self.cell_type):
             self.cell_type[I] = self.solid[I]
+        if ti.static(self.serial):
+            self._scatter_stripes()
+        else:
+            for i in range(self.particles.n[None]):
+                self._scatter(i, 0)
+        # The sums are read once and left zero for the next scatter (no passes to clear them).
+        zero4, zero2 = ti.Vector.zero(ti.f32, 4), ti.Vector.zero(ti.f32, 2)
         for I in ti.grouped(self.fill):
-            self.fill[I] = 0.0
-            self.compression[I] = 0.0
-            self.excess[I] = 0.0
-            self.members[I] = 0
-        # Serial on a CPU too: there the adds need no atomics (measured 10x faster on 2 busy cores).
-        ti.loop_config(serialize=self.serial)
-        for i in range(self.particles.n[None]):
-            dt, g = self.dt[None], self.gravity[None]
-            x, v = self.particles.x[i], self.particles.v[i]
-            v += dt * (g + self.forcing.acceleration(x, v))  # body forces, before the projection
-            self.particles.v[i] = v
-            for a in ti.static(range(self.dim)):
-                base, frac = self._face_stencil(x, a)
-                for off in ti.grouped(ti.ndrange(*([2] * self.dim))):
-                    w = self._corner_weight(frac, off)
-                    u = v[a]
-                    if ti.static(self.apic):  # u_a at the face, extrapolated along ∇u_a
-                        u += self.c[a][i].dot((off - frac) * ti.Vector(self.dx))
-                    self.u[a][base + off] += w * u
-                    self.weight[a][base + off] += w
-            c = self.cell_of(x)
-            self.deposit_fill(x, c)
-            e = self.particles.density[i] / self.rest_density - 1.0
-            self.compression[c] += ti.max(e - DEAD_BAND, 0.0)
-            self.excess[c] += e
-            self.members[c] += 1
-        for I in ti.grouped(self.fill):
-            if self.cell_type[I] == AIR and self.fill[I] >= 0.5:
+            cell = self.cell_sums[0, I] + self.cell_sums[1, I]
+            self.cell_sums[0, I], self.cell_sums[1, I] = zero4, zero4
+            self.fill[I], self.compression[I], self.excess[I] = cell[0], cell[1], cell[2]
+            self.members[I] = ti.cast(cell[3] + 0.5, ti.i32)
+            if self.cell_type[I] == AIR and cell[0] >= 0.5:  # fluid: filled at least half
                 self.cell_type[I] = FLUID
         for a in ti.static(range(self.dim)):
             for I in ti.grouped(self.u[a]):
-                w = self.weight[a][I]
-                u = self.u[a][I] / w if w > 0 else 0.0
+                face = self.face_sums[a][0, I] + self.face_sums[a][1, I]
+                self.face_sums[a][0, I], self.face_sums[a][1, I] = zero2, zero2
+                u = face[0] / face[1] if face[1] > 0 else 0.0
                 if ti.static(not self.apic):
                     self.u_old[a][I] = u  # u*, for FLIP's update
                 # No flux through a solid face (the container's faces and the obstacles').
