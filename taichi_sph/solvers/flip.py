@@ -131,7 +131,9 @@ SWELL_BAND = 0.08  # an inner cell's particles this far below ρ0 on average are
 COLD_START = 8  # times the sweeps, in the first step after a reset
 THETA_MIN = 0.01  # the nearest the surface may come to a fluid cell's centre, in cells (conditioning)
 GAP = 0.95  # of Δx: the separation parts pairs closer than this
-STRIPE_SPREAD = 512  # iterations a stripe of the CPU's scatter is given (see _scatter_stripes)
+# A Taichi CPU worker takes at least 512 iterations of a parallel loop at a time: a loop that hands
+# out a few large tasks gives each this many iterations, one of which does the work.
+WORKER_BLOCK = 512
 
 
 def whole_launches(sweeps: int) -> int:
@@ -418,13 +420,12 @@ class FLIP(Solver):
         stripes of one parity never write the same node), so the sums do not depend on the threads.
         Against the serial scatter (0.50 ms of the 2D demo's 2.4 ms step on 2 threads), benchmarks/ab.py:
         the 2D demo 1.085x, the 3D dam break 1.07x. The even and then the odd stripes into one copy,
-        two loops, compiled the scatter twice (the 3D first step 2.4 s longer). A loop of fewer than
-        1024 iterations runs on one Taichi CPU worker (blocks of at least 512): each stripe is given
-        STRIPE_SPREAD iterations, one of which does its work."""
+        two loops, compiled the scatter twice (the 3D first step 2.4 s longer). Each stripe is given
+        WORKER_BLOCK iterations."""
         res0, rows = self.grid.res[0], self.grid.num_cells // self.grid.res[0]
-        for t in range(STRIPE_SPREAD * self.stripes):
-            if t % STRIPE_SPREAD == 0:
-                k = t // STRIPE_SPREAD
+        for t in range(WORKER_BLOCK * self.stripes):
+            if t % WORKER_BLOCK == 0:
+                k = t // WORKER_BLOCK
                 c0, c1 = k * self.stripe, ti.min((k + 1) * self.stripe, res0)
                 for row in range(rows):
                     for i in range(self.grid.cell_start[row * res0 + c0], self.grid.cell_start[row * res0 + c1]):
@@ -532,7 +533,7 @@ class FLIP(Solver):
                     off += (p[I - e] + p[I + e]) / (self.dx[a] * self.dx[a])
                 diag = self.diag[I]
                 if diag > 0:
-                    p[I] += SOR * ((rhs[I] + off) / diag - p[I])
+                    p[I] = p[I] + SOR * ((rhs[I] + off) / diag - p[I])  # (not +=: an atomic add in a parallel loop)
                     if ti.static(positive):
                         p[I] = ti.max(p[I], self.pressure_floor[None])
 
@@ -543,14 +544,19 @@ class FLIP(Solver):
             self.sweep(p, rhs, positive)
 
     @ti.func
-    def serial_sweeps(self, p: ti.template(), rhs: ti.template(), positive: ti.template(), sweeps):
-        # A CPU: one sweep over a few thousand cells costs less than waking the thread pool (4x faster
-        # serial, measured on 2 cores), so every sweep runs in one serial loop: one task to compile,
-        # where the unrolled form compiles 2 SWEEPS_PER_LAUNCH tasks (1.3 s of a 2D scene's 6 s
-        # compile, twice that in 3D). The cells are visited in the same order.
-        ti.loop_config(serialize=True)
-        for _ in range(sweeps):
-            self.sweep(p, rhs, positive)
+    def serial_sweeps(self, sweeps):
+        """A CPU: one sweep over a few thousand cells costs less than waking the thread pool (4x
+        faster serial, measured on 2 cores), so each solve's sweeps run in one serial loop: one task
+        to compile, where the unrolled form compiles 2 SWEEPS_PER_LAUNCH tasks (1.3 s of a 2D scene's
+        6 s compile, twice that in 3D). The cells are visited in the same order. The pressure's and
+        the drift's solves are independent: each has a worker of its own."""
+        for t in range(2 * WORKER_BLOCK):
+            if t == 0:
+                for _ in range(sweeps):
+                    self.sweep(self.pressure, self.rhs, True)
+            elif t == WORKER_BLOCK:
+                for _ in range(SWEEPS_PER_LAUNCH):
+                    self.sweep(self.spread, self.rhs_spread, False)
 
     def solve(self, p, rhs, sweeps: int, positive: bool):
         """`sweeps` (whole launches of them) red-black sweeps of p on a GPU, kept ≥ the pressure's
@@ -670,8 +676,7 @@ class FLIP(Solver):
         # each, the 2D demo: 1.05-1.06x). The whole step in one launch was 1.08x, but a 3D scene's
         # first step then compiled in 12.3 s instead of 6.7 (this: 7.1 s; the grid half with the
         # solves: 1.06-1.07x, 7.3-8.1 s).
-        self.serial_sweeps(self.pressure, self.rhs, True, sweeps)
-        self.serial_sweeps(self.spread, self.rhs_spread, False, SWEEPS_PER_LAUNCH)
+        self.serial_sweeps(sweeps)
         self.to_particles()
 
     def step(self):
