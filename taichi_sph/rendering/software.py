@@ -175,17 +175,20 @@ class SoftwareRenderer:
 
     @ti.kernel
     def _copy_changed(self, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
-        # On a CPU, the tiles drawn since the last copy (the others are as they were there too).
-        ti.loop_config(block_dim=1)
-        for t in range(self.tiles):
-            if self.changed[t]:
-                self.changed[t] = 0
-                ty, tx = t // self.tiles_x, t % self.tiles_x
-                y1 = self.height - ty * TILE
-                y0 = ti.max(y1 - TILE, 0)
-                for x in range(tx * TILE, ti.min(tx * TILE + TILE, self.width)):
-                    for y in range(y0, y1):
+        # On a CPU, the tiles drawn since the last copy (the others are as they were there too),
+        # column by column as _copy_whole, each column's segments in the changed tiles: tile by tile
+        # (runs of 16 pixels, a column's stride apart) took 1.26 ms for the 2D demo's particles, as
+        # long as copying the whole frame; column by column 0.55 ms.
+        for x in range(self.width):
+            tx = x // TILE
+            for k in range(self.tiles_y):
+                ty = self.tiles_y - 1 - k  # from the bottom row of tiles up: y rises in memory
+                if self.changed[ty * self.tiles_x + tx]:
+                    y1 = self.height - ty * TILE
+                    for y in range(ti.max(y1 - TILE, 0), y1):
                         out[x, y] = self.rgb[x, y]
+        for t in self.changed:
+            self.changed[t] = 0
 
     def _camera(self):
         """GGUI's own camera matrices (row vectors: clip = [x, 1] V P), as one column-vector matrix."""
@@ -294,6 +297,9 @@ class SoftwareRenderer:
 
     @ti.kernel
     def _bin_fill(self, bins: ti.template()):
+        # 2D, on a CPU: serial, so that each tile's particles are in increasing slot order, the order
+        # _draw_tiles paints them in (the highest slot wins).
+        ti.loop_config(serialize=self.dim == 2)
         for i in range(self.particles.n[None]):
             c_lo, c_hi, r_lo, r_hi = self._footprint(i)
             for ty, tx in ti.ndrange((r_lo // TILE, r_hi // TILE + 1), (c_lo // TILE, c_hi // TILE + 1)):
@@ -383,6 +389,8 @@ class SoftwareRenderer:
                 for col in range(col0, col1):
                     if ti.static(self.dim == 3):  # 2D: the owner alone (every disc is at depth 0)
                         self.depth[row, col] = EMPTY
+                    else:  # 2D paints its discs over the background as it goes
+                        self._store(row, col, ti.u32(BACKGROUND_PACKED))
                     self.owner[row, col] = -1
             if ti.static(self.dim == 3):  # 2D: in any order, the highest slot wins by its test
                 self._sort(bins, start, end)
@@ -416,9 +424,10 @@ class SoftwareRenderer:
                         last = ti.min(ti.cast(ti.floor(s[0] + half - 0.5 + CHORD_SLACK), ti.i32) + 1,
                                       ti.min(c_hi + 1, col1))
                         for col in range(first, last):
-                            if ti.static(self.dim == 2):  # the highest slot wins
-                                if i > self.owner[row, col] and self._fragment(s, col, row, far) >= 0:
+                            if ti.static(self.dim == 2):  # in increasing slot order: the highest wins
+                                if self._fragment(s, col, row, far) >= 0:
                                     self.owner[row, col] = i
+                                    self._store(row, col, self.packed[i])
                             else:
                                 best = self.depth[row, col]
                                 if near < best or (near == best and i > self.owner[row, col]):
@@ -429,10 +438,11 @@ class SoftwareRenderer:
                 if ti.static(self.dim == 3):
                     if (k - start) % CULL_EVERY == CULL_EVERY - 1:
                         farthest = self._farthest(t, row0, row1, col0, col1)
-            # Coloured while the tile's pixels are in cache; an empty tile is only background.
-            for row in range(row0, row1):
-                for col in range(col0, col1):
-                    self._compose_pixel(row, col, spheres)
+            # 3D: coloured while the tile's pixels are in cache; an empty tile is only background.
+            if ti.static(self.dim == 3):
+                for row in range(row0, row1):
+                    for col in range(col0, col1):
+                        self._compose_pixel(row, col, spheres)
 
     @ti.kernel
     def _compose(self, spheres: ti.template()):
