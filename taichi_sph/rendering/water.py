@@ -29,6 +29,8 @@ DROPLET = 0.8  # a droplet's radius, in drawn particle radii
 RELIEF = 2.5  # how steeply the coverage's gradient tilts the normal (a height field's slope)
 FOAM_MAX = 0.75  # the most of the water's colour foam replaces
 RIM = 0.22  # the brightening of the surface line where the water meets the air
+RIM_DEPTH = 0.35  # the rim's band: coverage from EDGE[1] to EDGE[1] + RIM_DEPTH
+INSIDE = EDGE[1] + RIM_DEPTH + 1e-4  # coverage past the edge and the rim (a margin for rounding)
 
 
 def _unit(v):
@@ -239,7 +241,18 @@ class Water2D:
                 y0, y1 = self.cell_y[j], self.cell_y[j + 1]
                 a00, a10 = self.attr[i, j], self.attr[i + 1, j]
                 a01, a11 = self.attr[i, j + 1], self.attr[i + 1, j + 1]
-                if ti.max(ti.max(a00[0], a10[0]), ti.max(a01[0], a11[0])) > EDGE[0]:
+                lowest = ti.min(ti.min(a00[0], a10[0]), ti.min(a01[0], a11[0]))
+                if lowest > INSIDE:
+                    # Inside the body at all four corners, so at every pixel between them: there the
+                    # edge's alpha and the rim's band are exactly 1 and 0, and the water is its colour
+                    # (the same pixels as the general case, a third fewer operations).
+                    bottom, top = a00 * (1 - fx) + a10 * fx, a01 * (1 - fx) + a11 * fx
+                    for y in range(y0, y1):
+                        fy = self.row_frac[y]
+                        a = bottom * (1 - fy) + top * fy
+                        water = ti.Vector([a[1], a[2], a[3]]) / a[0]
+                        r._store(r.height - 1 - y, col, r._pack(ti.min(water, 1.0)))
+                elif ti.max(ti.max(a00[0], a10[0]), ti.max(a01[0], a11[0])) > EDGE[0]:
                     bottom, top = a00 * (1 - fx) + a10 * fx, a01 * (1 - fx) + a11 * fx
                     for y in range(y0, y1):
                         row, packed = r.height - 1 - y, ti.u32(BACKGROUND_PACKED)
@@ -249,7 +262,7 @@ class Water2D:
                         alpha = t * t * (3.0 - 2.0 * t)
                         if alpha > 0:
                             # The surface line: a thin bright band just inside the edge.
-                            inside = ti.min(ti.max((a[0] - EDGE[1]) / 0.35, 0.0), 1.0)
+                            inside = ti.min(ti.max((a[0] - EDGE[1]) / RIM_DEPTH, 0.0), 1.0)
                             water = ti.Vector([a[1], a[2], a[3]]) / a[0] + RIM * alpha * (1.0 - inside)
                             packed = r._pack(ti.min(background * (1.0 - alpha) + water * alpha, 1.0))
                         r._store(row, col, packed)
