@@ -62,9 +62,12 @@ class SoftwareRenderer:
         self.dim = view.dim
         self.width, self.height = width, height = view.width, view.height
         # The frame, a pixel per u32 (r | g << 8 | b << 16 | opaque alpha << 24), laid out as GGUI's
-        # canvas takes it: (width, height), y up, so that showing it in the window is a straight copy.
+        # canvas takes it: (width, height), y up. On a CPU it is the host array the window shows,
+        # drawn into in place by the kernels (an argument of each: copied into such an array after
+        # every frame, the copy was 1.0 ms of the 2D demo's 6.9); on a GPU, a Taichi ndarray.
         # Drawn through _put / _store, which take (row down, column) like the buffers below.
-        self.rgb = ti.field(ti.u32, (width, height))
+        self.tiled = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)  # see _tiles
+        self.frame = np.zeros((width, height), np.uint32) if self.tiled else ti.ndarray(ti.u32, (width, height))
         self.depth = ti.field(ti.i32, (height, width))
         self.owner = ti.field(ti.i32, (height, width))
         # Per particle: pixel column, pixel row (down), view depth (3D; 2D: 1), radius in pixels.
@@ -73,15 +76,14 @@ class SoftwareRenderer:
         # kernels: a Python number there is compiled in once, and the window's size slider changes it.
         self.sphere_radius = ti.field(ti.f32, ())
         self.packed = ti.field(ti.u32, self.particles.capacity)  # 2D: each disc's colour as _put stores it
-        self.tiled = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)  # see _tiles
         self.tiles_x, self.tiles_y = -(-width // TILE), -(-height // TILE)
         self.tiles = self.tiles_x * self.tiles_y
         self.tile_start = ti.field(ti.i32, self.tiles + 1)  # counts, then (scanned) where each begins
         self.cursor = ti.field(ti.i32, self.tiles)
         self.scan = PrefixSum(self.tiles)
         # Tiles without particles, now and when last drawn, hold the same pixels as then (background,
-        # walls, solids): they are not drawn again, nor copied to the display, while the view stays
-        # the same (`_signature`). -1: not drawn yet.
+        # walls, solids): they are not drawn again while the view stays the same (`_signature`).
+        # -1: not drawn yet.
         self.last_count = ti.field(ti.i32, self.tiles)
         # 3D: the farthest depth in each pixel row of a tile as its particles are drawn (EMPTY while a
         # pixel of the row is uncovered), refreshed every CULL_EVERY particles: a particle's row that
@@ -89,8 +91,7 @@ class SoftwareRenderer:
         # the tiles pass 15.2 -> 14.4 ms, and 13.9 refreshed every 32 particles instead of 16).
         self.row_far = ti.field(ti.i32, (self.tiles, TILE))
         self.last_count.fill(-1)
-        self.changed = ti.field(ti.i32, self.tiles)  # drawn since the last to_display
-        self.whole = True  # every pixel may have changed since the last to_display
+        self.changed = ti.field(ti.i32, self.tiles)  # drawn in this frame (the 3D surface's passes visit these)
         self.signature = None
         self.bins = ti.field(ti.i32, 4 * self.particles.capacity)  # particle slots, tile after tile
         self.edges = view.box.shape[0] // 2
@@ -99,7 +100,6 @@ class SoftwareRenderer:
         if self.triangles:
             self.solid_depth = ti.field(ti.i32, (height, width))
             self.solid_owner = ti.field(ti.i32, (height, width))
-        self.display = None  # a copy of the frame for GGUI's canvas (to_display), made when first asked for
         self.surface = None  # 3D, render.style = "surface": its buffers, made when first drawn
         self.foam = FOAM_MAX  # 3D surface: the most of a pixel's colour foam replaces (0: no foam)
         self.water = None  # 2D, render.style = "surface": water.Water2D, made when first drawn
@@ -110,22 +110,21 @@ class SoftwareRenderer:
     def render(self) -> np.ndarray:
         """The current state as an (height, width, 3) uint8 image, top row first."""
         self.draw()
-        packed = self.rgb.to_numpy().astype("<u4", copy=False).T[::-1]  # top row first
+        packed = self.to_display().astype("<u4", copy=False).T[::-1]  # top row first
         return np.ascontiguousarray(packed).view(np.uint8).reshape(self.height, self.width, 4)[:, :, :3]
 
     def draw(self, color_by: str | None = None):
-        """Draw the current state into `rgb`, on the device (coloured by `color_by`, else the view's)."""
+        """Draw the current state into `frame`, on the device (coloured by `color_by`, else the view's)."""
         self.view.update(color_by)
         if self.dim == 2:
             if self.view.style == "surface":
-                self.water_2d().draw()
-                self.whole = True  # it draws every pixel, not tile by tile
+                self.water_2d().draw()  # every pixel, not tile by tile
             else:
                 self._project_2d(self.view.radius * self.height)
                 self._tiles(0.0)
-                self._lines_2d()
+                self._lines_2d(self.frame)
             if self.triangles:
-                self._solids_2d()
+                self._solids_2d(self.frame)
         else:
             mvp, far, focal = self._camera()
             self.sphere_radius[None] = self.view.radius
@@ -137,8 +136,8 @@ class SoftwareRenderer:
                 eye = self.view.camera.curr_position.to_numpy().tolist()
                 self._solid_depth_pass(mvp, far)
                 self._solid_owner_pass(mvp, far)
-                self._solid_compose(ti.Vector(eye))
-            self._lines_3d(mvp, far)
+                self._solid_compose(ti.Vector(eye), self.frame)
+            self._lines_3d(mvp, far, self.frame)
 
     def water_2d(self):
         """The 2D surface style's drawing (water.Water2D), made when first asked for."""
@@ -150,45 +149,11 @@ class SoftwareRenderer:
 
     def to_display(self) -> np.ndarray:
         """The frame drawn last as GGUI's canvas takes it: (width, height) RGBA8 pixels packed in u32,
-        y up, a straight copy. On the CPU the kernel writes straight into this host array. (GGUI's
-        canvas takes a Taichi ndarray too, sparing a GPU the trip through the host, but Taichi 1.7.4's
-        path for one fails: its get_field_info calls a method gone from Ndarray, and with that worked
-        around, set_image crashed on the CPU backend.)"""
-        if self.display is None:
-            self.display = np.zeros((self.width, self.height), np.uint32)
-        if self.whole or not self.tiled:
-            self._copy_whole(self.display)
-        else:
-            self._copy_changed(self.display)
-        self.whole = False
-        return self.display
-
-    @ti.kernel
-    def _copy_whole(self, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
-        # A column of the frame at a time (contiguous in both): 4x faster than tile by tile (short rows)
-        # where all changed, and 1.5x faster than one loop over the pixels (one thread, 1280 × 720).
-        for x in range(self.width):
-            for y in range(self.height):
-                out[x, y] = self.rgb[x, y]
-        for t in self.changed:
-            self.changed[t] = 0
-
-    @ti.kernel
-    def _copy_changed(self, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
-        # On a CPU, the tiles drawn since the last copy (the others are as they were there too),
-        # column by column as _copy_whole, each column's segments in the changed tiles: tile by tile
-        # (runs of 16 pixels, a column's stride apart) took 1.26 ms for the 2D demo's particles, as
-        # long as copying the whole frame; column by column 0.55 ms.
-        for x in range(self.width):
-            tx = x // TILE
-            for k in range(self.tiles_y):
-                ty = self.tiles_y - 1 - k  # from the bottom row of tiles up: y rises in memory
-                if self.changed[ty * self.tiles_x + tx]:
-                    y1 = self.height - ty * TILE
-                    for y in range(ti.max(y1 - TILE, 0), y1):
-                        out[x, y] = self.rgb[x, y]
-        for t in self.changed:
-            self.changed[t] = 0
+        y up. On a CPU the frame itself (the kernels draw into this host array); on a GPU a copy from
+        the device. (GGUI's canvas takes a Taichi ndarray too, sparing a GPU the trip through the
+        host, but Taichi 1.7.4's path for one fails: its get_field_info calls a method gone from
+        Ndarray, and with that worked around, set_image crashed on the CPU backend.)"""
+        return self.frame if isinstance(self.frame, np.ndarray) else self.frame.to_numpy()
 
     def _camera(self):
         """GGUI's own camera matrices (row vectors: clip = [x, 1] V P), as one column-vector matrix."""
@@ -209,13 +174,13 @@ class SoftwareRenderer:
         return ti.cast(b[0] | (b[1] << 8) | (b[2] << 16), ti.u32) | ti.u32(OPAQUE)
 
     @ti.func
-    def _put(self, row, col, c):
-        self._store(row, col, self._pack(c))
+    def _put(self, out: ti.template(), row, col, c):
+        self._store(out, row, col, self._pack(c))
 
     @ti.func
-    def _store(self, row, col, packed):
-        """A packed pixel at (row counted down, column)."""
-        self.rgb[col, self.height - 1 - row] = packed
+    def _store(self, out: ti.template(), row, col, packed):
+        """A packed pixel at (row counted down, column) of the frame `out`."""
+        out[col, self.height - 1 - row] = packed
 
     # --- tiles ---------------------------------------------------------------------------------
     def _tiles(self, far: float, spheres: bool = True):
@@ -236,13 +201,12 @@ class SoftwareRenderer:
             # frame 44.3 -> 42.5 ms on one thread, when every tile was drawn and copied).
             signature = self._signature()
             everything = signature != self.signature
-            self._draw_tiles(self.bins, far, everything, spheres)
+            self._draw_tiles(self.bins, far, everything, spheres, self.frame)
             self.signature = signature
-            self.whole |= everything
         else:
             self._splat_depth(far)
             self._splat_owner(far)
-            self._compose(spheres)
+            self._compose(spheres, self.frame)
 
     @ti.kernel
     def _splat_depth(self, far: ti.f32):
@@ -375,11 +339,13 @@ class SoftwareRenderer:
                 tuple(np.ravel(cam.get_projection_matrix(self.width / self.height)).tolist()))
 
     @ti.kernel
-    def _draw_tiles(self, bins: ti.template(), far: ti.f32, everything: ti.i32, spheres: ti.template()):
+    def _draw_tiles(self, bins: ti.template(), far: ti.f32, everything: ti.i32, spheres: ti.template(),
+                    out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
         # A tile's cost varies with its particles: hand them out one by one, not in even shares.
         ti.loop_config(block_dim=1)
         for t in range(self.tiles):
             start, end = self.tile_start[t], self.tile_start[t + 1]
+            self.changed[t] = 0
             if not (everything or end > start or self.last_count[t] != 0):
                 continue  # no particles now or when last drawn: as it was
             self.last_count[t] = end - start
@@ -390,7 +356,7 @@ class SoftwareRenderer:
                     if ti.static(self.dim == 3):  # 2D: the owner alone (every disc is at depth 0)
                         self.depth[row, col] = EMPTY
                     else:  # 2D paints its discs over the background as it goes
-                        self._store(row, col, ti.u32(BACKGROUND_PACKED))
+                        self._store(out, row, col, ti.u32(BACKGROUND_PACKED))
                     self.owner[row, col] = -1
             if ti.static(self.dim == 3):  # 2D: in any order, the highest slot wins by its test
                 self._sort(bins, start, end)
@@ -427,7 +393,7 @@ class SoftwareRenderer:
                             if ti.static(self.dim == 2):  # in increasing slot order: the highest wins
                                 if self._fragment(s, col, row, far) >= 0:
                                     self.owner[row, col] = i
-                                    self._store(row, col, self.packed[i])
+                                    self._store(out, row, col, self.packed[i])
                             else:
                                 best = self.depth[row, col]
                                 if near < best or (near == best and i > self.owner[row, col]):
@@ -442,24 +408,24 @@ class SoftwareRenderer:
             if ti.static(self.dim == 3):
                 for row in range(row0, row1):
                     for col in range(col0, col1):
-                        self._compose_pixel(row, col, spheres)
+                        self._compose_pixel(out, row, col, spheres)
 
     @ti.kernel
-    def _compose(self, spheres: ti.template()):
+    def _compose(self, spheres: ti.template(), out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
         for row, col in self.owner:
-            self._compose_pixel(row, col, spheres)
+            self._compose_pixel(out, row, col, spheres)
 
     @ti.func
-    def _compose_pixel(self, row, col, spheres: ti.template()):
+    def _compose_pixel(self, out: ti.template(), row, col, spheres: ti.template()):
         i = self.owner[row, col]
         # Without spheres (the surface style, which shades the particles' pixels over this), the
         # background everywhere, sparing the spheres' shading.
         if i < 0 or ti.static(not spheres):
-            self._store(row, col, ti.u32(BACKGROUND_PACKED))
+            self._store(out, row, col, ti.u32(BACKGROUND_PACKED))
         elif ti.static(self.dim == 2):  # a disc is flat: its colour packed once (_project_2d)
-            self._store(row, col, self.packed[i])
+            self._store(out, row, col, self.packed[i])
         else:
-            self._put(row, col, self._shade(row, col))
+            self._put(out, row, col, self._shade(row, col))
 
     @ti.func
     def _shade(self, row, col):
@@ -486,7 +452,7 @@ class SoftwareRenderer:
             self.packed[i] = self._pack(self.view.color[i])
 
     @ti.func
-    def box_lines_2d(self, behind: ti.template(), arg):
+    def box_lines_2d(self, out: ti.template(), behind: ti.template(), arg):
         """The container's four edges, pixel by pixel, wherever behind(row, col, arg) says nothing of
         the fluid covers the pixel (the water style's test differs from the particles')."""
         for e in range(4):
@@ -498,15 +464,15 @@ class SoftwareRenderer:
                 col, row = ti.cast(ti.floor(p[0]), ti.i32), ti.cast(ti.floor(self.height - p[1]), ti.i32)
                 col, row = ti.min(ti.max(col, 0), self.width - 1), ti.min(ti.max(row, 0), self.height - 1)
                 if behind(row, col, arg):
-                    self._put(row, col, ti.Vector(BOX_COLOR))
+                    self._put(out, row, col, ti.Vector(BOX_COLOR))
 
     @ti.func
     def _no_particle(self, row, col, unused):
         return self.owner[row, col] < 0
 
     @ti.kernel
-    def _lines_2d(self):
-        self.box_lines_2d(self._no_particle, 0)
+    def _lines_2d(self, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
+        self.box_lines_2d(out, self._no_particle, 0)
 
     # --- 3D ------------------------------------------------------------------------------------
     @ti.func
@@ -539,7 +505,7 @@ class SoftwareRenderer:
         return d
 
     @ti.kernel
-    def _lines_3d(self, mvp: ti.types.matrix(4, 4, ti.f32), far: ti.f32):
+    def _lines_3d(self, mvp: ti.types.matrix(4, 4, ti.f32), far: ti.f32, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
         for e in range(self.edges):
             a = self._to_screen(mvp, self.view.box[2 * e])
             b = self._to_screen(mvp, self.view.box[2 * e + 1])
@@ -550,7 +516,7 @@ class SoftwareRenderer:
                     col, row = ti.cast(ti.floor(p[0]), ti.i32), ti.cast(ti.floor(p[1]), ti.i32)
                     if 0 <= col < self.width and 0 <= row < self.height:
                         if self._quantize(p[2], far) < self.depth[row, col]:
-                            self._put(row, col, ti.Vector(BOX_COLOR))
+                            self._put(out, row, col, ti.Vector(BOX_COLOR))
 
     # --- 3D: the water's surface (render.style = "surface") --------------------------------------
     # Screen-space fluid rendering (after van der Laan, Green and Sainz 2009): the spheres' nearest
@@ -578,21 +544,21 @@ class SoftwareRenderer:
         self._bilateral(f["z"], f["z2"], 1, 0, reach)
         self._bilateral(f["z2"], f["z"], 0, 1, reach)
         v_ref = reference_speed(self.view.sim.config)
-        self._shade_surface(f["z"], f["through"], focal, v_ref, self.foam)
+        self._shade_surface(f["z"], f["through"], focal, v_ref, self.foam, self.frame)
 
     @ti.kernel
     def _linear_depth(self, z: ti.template(), far: ti.f32):
-        self._drawn_pixels(self._depth_to_z, z, self.depth, far)
+        self._drawn_pixels(self._depth_to_z, z, self.depth, None, far)
 
     @ti.func
-    def _depth_to_z(self, z: ti.template(), depth: ti.template(), row, col, far):
+    def _depth_to_z(self, z: ti.template(), depth: ti.template(), unused: ti.template(), row, col, far):
         q = depth[row, col]
         z[row, col] = 0.0 if q == EMPTY else q / (DEPTH_LEVELS - 1) * far
 
     @ti.func
-    def _drawn_pixels(self, task: ti.template(), a: ti.template(), b: ti.template(), value):
-        """task(a, b, row, col, value) at every pixel of the surface's buffers that may have changed.
-        On a CPU only the tiles drawn since the last copy (the depth's linearisation 1.1 -> 0.6 ms a
+    def _drawn_pixels(self, task: ti.template(), a: ti.template(), b: ti.template(), c: ti.template(), value):
+        """task(a, b, c, row, col, value) at every pixel of the surface's buffers that may have changed.
+        On a CPU only the tiles drawn in this frame (the depth's linearisation 1.1 -> 0.6 ms a
         3D frame): elsewhere no particle is, nor was when the tile was last drawn, so z holds 0 there
         from then (the filter keeps 0 at 0). On a GPU the whole frame."""
         if ti.static(self.tiled):
@@ -602,10 +568,10 @@ class SoftwareRenderer:
                     row0, row1, col0, col1 = self._tile_box(t)
                     for row in range(row0, row1):
                         for col in range(col0, col1):
-                            task(a, b, row, col, value)
+                            task(a, b, c, row, col, value)
         else:
             for row, col in self.depth:
-                task(a, b, row, col, value)
+                task(a, b, c, row, col, value)
 
     @ti.kernel
     def _thickness(self, thick: ti.template()):
@@ -706,7 +672,7 @@ class SoftwareRenderer:
 
     @ti.kernel
     def _shade_surface(self, z: ti.template(), through: ti.template(), focal: ti.f32, v_ref: ti.f32,
-                       foam_max: ti.f32):
+                       foam_max: ti.f32, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
         # What depends on the particle alone, once per particle rather than once per pixel: its
         # tint (color_by stays visible), and how much foam it carries. Foam is where the flow breaks:
         # on particles both fast and aerated (under-dense), drawn as a small fleck at the middle of
@@ -719,15 +685,15 @@ class SoftwareRenderer:
             fast = ti.min(ti.max((self.particles.v[i].norm() / v_ref - FOAM_SPEED[0])
                                  / (FOAM_SPEED[1] - FOAM_SPEED[0]), 0.0), 1.0)
             self.surface_look[i] = ti.Vector([tint[0], tint[1], tint[2], foam_max * fast * aerated])
-        self._drawn_pixels(self._shade_if_water, z, through, focal)
+        self._drawn_pixels(self._shade_if_water, z, through, out, focal)
 
     @ti.func
-    def _shade_if_water(self, z: ti.template(), through: ti.template(), row, col, focal):
+    def _shade_if_water(self, z: ti.template(), through: ti.template(), out: ti.template(), row, col, focal):
         if z[row, col] > 0:
-            self._shade_water(z, through, row, col, focal)
+            self._shade_water(z, through, out, row, col, focal)
 
     @ti.func
-    def _shade_water(self, z: ti.template(), through: ti.template(), row, col, focal):
+    def _shade_water(self, z: ti.template(), through: ti.template(), out: ti.template(), row, col, focal):
         """A pixel of the water's surface (z > 0): lit from its normal, over what shows through."""
         light, half = ti.Vector(LIGHT), ti.Vector(HALFWAY)
         p = self._view_point(row, col, z[row, col], focal)
@@ -756,7 +722,7 @@ class SoftwareRenderer:
         fleck = ti.min(ti.max(1.0 - (u * u + v * v) / FOAM_FLECK**2, 0.0), 1.0)
         foam = look[3] * fleck
         c = c * (1.0 - foam) + foam * ti.Vector(FOAM)
-        self._put(row, col, ti.min(c, 1.0))
+        self._put(out, row, col, ti.min(c, 1.0))
 
     # --- obstacles -----------------------------------------------------------------------------
     @ti.func
@@ -779,7 +745,7 @@ class SoftwareRenderer:
             ti.max(ti.cast(ti.floor(lo[1]), ti.i32), 0), ti.min(ti.cast(ti.ceil(hi[1]), ti.i32), self.height - 1)
 
     @ti.kernel
-    def _solids_2d(self):
+    def _solids_2d(self, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
         size = ti.Vector([self.width, self.height])
         for t in range(self.triangles):
             q = [self.solids.vertices[3 * t + k] * size for k in ti.static(range(3))]
@@ -787,7 +753,7 @@ class SoftwareRenderer:
             c_lo, c_hi, r_lo, r_hi = self._bounds(a, b, c)
             for col, row in ti.ndrange((c_lo, c_hi + 1), (r_lo, r_hi + 1)):
                 if self._covers(a, b, c, col, row).min() >= 0.0:
-                    self._put(row, col, ti.Vector(SOLID_COLOR))
+                    self._put(out, row, col, ti.Vector(SOLID_COLOR))
 
     @ti.func
     def _screen_triangle(self, mvp, t):
@@ -836,7 +802,7 @@ class SoftwareRenderer:
                     ti.atomic_max(self.solid_owner[row, col], t)
 
     @ti.kernel
-    def _solid_compose(self, eye: ti.types.vector(3, ti.f32)):
+    def _solid_compose(self, eye: ti.types.vector(3, ti.f32), out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
         for row, col in self.owner:
             t = self.solid_owner[row, col]
             if t >= 0 and self.solid_depth[row, col] < self.depth[row, col]:
@@ -845,7 +811,7 @@ class SoftwareRenderer:
                      + self.solids.normals[3 * t + 2]).normalized()
                 towards_eye = (eye - (v[0] + v[1] + v[2]) / 3.0).normalized()
                 light = AMBIENT + DIFFUSE * ti.abs(n.dot(towards_eye))  # two-sided, as GGUI's mesh
-                self._put(row, col, ti.min(ti.Vector(SOLID_COLOR) * light, 1.0))
+                self._put(out, row, col, ti.min(ti.Vector(SOLID_COLOR) * light, 1.0))
 
 
 # The surface style's look, in linear RGB.
@@ -865,7 +831,7 @@ SURFACE_SPECULAR = 0.9
 
 
 def _packed(color) -> int:
-    """A colour as `rgb` stores it (SoftwareRenderer._put, computed once on the host)."""
+    """A colour as the frame stores it (SoftwareRenderer._put, computed once on the host)."""
     b = np.clip(np.float32(color) * np.float32(255.0) + np.float32(0.5), 0, 255).astype(np.uint32)
     return int(b[0] | b[1] << 8 | b[2] << 16 | OPAQUE)
 

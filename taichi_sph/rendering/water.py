@@ -11,7 +11,8 @@ the upper left, and a bright rim where the water meets the air). Particles the b
 
 Every pass is a parallel loop over the particles, the grid's nodes or the frame's pixels, the same
 on a CPU and a GPU (atomic adds into the grid); a frame of the demo's 10k particles at 1280×720
-costs 6.9 ms on one CPU thread, drawn and copied for the window (benchmarks/frames.py).
+costs 5.2-5.4 ms on one CPU thread, drawn into the frame the window shows (6.9 ms before the composition's
+inside cells and the frame drawn in place; benchmarks/frames.py).
 """
 import math
 
@@ -44,7 +45,7 @@ HALFWAY = _unit((LIGHT[0], LIGHT[1], LIGHT[2] + 1.0))  # Blinn's half vector, th
 
 @ti.data_oriented
 class Water2D:
-    """The surface style of a 2D SoftwareRenderer: `draw()` writes its frame into the renderer's `rgb`
+    """The surface style of a 2D SoftwareRenderer: `draw()` writes its frame into the renderer's `frame`
     (box lines included; obstacles are drawn on top by the renderer)."""
 
     def __init__(self, renderer):
@@ -82,7 +83,7 @@ class Water2D:
         a_y = -1.0 / (view.scale * self.cell)
         b_y = ((r.height - 0.5 - view.offset[1]) / view.scale + view.lower[1] - self.origin[1]) / self.cell
         to_grid = ti.Vector([a_x, b_x, a_y, b_y])
-        self._frame(to_grid, view.scale, view.offset[0], view.offset[1], view.radius * r.height)
+        self._frame(to_grid, view.scale, view.offset[0], view.offset[1], view.radius * r.height, r.frame)
 
     # Two kernels a frame, each pass a loop of its own in them: six launches were 0.8 ms of Python a
     # frame (7.9 ms, now 7.1 on one thread).
@@ -95,10 +96,10 @@ class Water2D:
 
     @ti.kernel
     def _frame(self, to_grid: ti.types.vector(4, ti.f32), scale: ti.f32, off_x: ti.f32, off_y: ti.f32,
-               radius_px: ti.f32):
-        self._compose(to_grid)
-        self.renderer.box_lines_2d(self._dry, to_grid)  # the container's edges, behind the water
-        self._droplets(scale, off_x, off_y, radius_px)
+               radius_px: ti.f32, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
+        self._compose(out, to_grid)
+        self.renderer.box_lines_2d(out, self._dry, to_grid)  # the container's edges, behind the water
+        self._droplets(out, scale, off_x, off_y, radius_px)
 
     # --- the grid ------------------------------------------------------------------------------
     @ti.func
@@ -202,7 +203,7 @@ class Water2D:
 
     # --- the frame -----------------------------------------------------------------------------
     @ti.func
-    def _compose(self, to_grid):
+    def _compose(self, out: ti.template(), to_grid):
         """Every pixel once, column by column (a column of the frame is contiguous in memory): the
         background, or the water interpolated from the four corners of its grid cell. A column visits
         only the cells that may hold water (wet_lo to wet_hi, from `_nodes`), each over its own rows
@@ -236,7 +237,7 @@ class Water2D:
             if j_lo <= j_hi:
                 y_end = self.cell_y[j_lo]
             for y in range(0, y_end):
-                r._store(r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
+                r._store(out, r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
             for j in range(j_lo, j_hi + 1):
                 y0, y1 = self.cell_y[j], self.cell_y[j + 1]
                 a00, a10 = self.attr[i, j], self.attr[i + 1, j]
@@ -251,7 +252,7 @@ class Water2D:
                         fy = self.row_frac[y]
                         a = bottom * (1 - fy) + top * fy
                         water = ti.Vector([a[1], a[2], a[3]]) / a[0]
-                        r._store(r.height - 1 - y, col, r._pack(ti.min(water, 1.0)))
+                        r._store(out, r.height - 1 - y, col, r._pack(ti.min(water, 1.0)))
                 elif ti.max(ti.max(a00[0], a10[0]), ti.max(a01[0], a11[0])) > EDGE[0]:
                     bottom, top = a00 * (1 - fx) + a10 * fx, a01 * (1 - fx) + a11 * fx
                     for y in range(y0, y1):
@@ -265,13 +266,13 @@ class Water2D:
                             inside = ti.min(ti.max((a[0] - EDGE[1]) / RIM_DEPTH, 0.0), 1.0)
                             water = ti.Vector([a[1], a[2], a[3]]) / a[0] + RIM * alpha * (1.0 - inside)
                             packed = r._pack(ti.min(background * (1.0 - alpha) + water * alpha, 1.0))
-                        r._store(row, col, packed)
+                        r._store(out, row, col, packed)
                 else:
                     for y in range(y0, y1):
-                        r._store(r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
+                        r._store(out, r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
                 y_end = y1
             for y in range(y_end, r.height):
-                r._store(r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
+                r._store(out, r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
 
     @ti.func
     def _dry(self, row, col, to_grid):
@@ -280,7 +281,7 @@ class Water2D:
             0.5 * (EDGE[0] + EDGE[1])
 
     @ti.func
-    def _droplets(self, scale, off_x, off_y, radius_px):
+    def _droplets(self, out: ti.template(), scale, off_x, off_y, radius_px):
         """Spray: each particle outside the body's surface as a small disc, lighter than the water.
         Overlapping droplets keep the largest packed colour (atomic_max), whatever the order."""
         r = self.renderer
@@ -301,4 +302,4 @@ class Water2D:
                     row, col = r0 + dr, c0 + dc
                     ox, oy = col + 0.5 - cx, row + 0.5 - cy
                     if 0 <= row < r.height and 0 <= col < r.width and ox * ox + oy * oy <= rad * rad:
-                        ti.atomic_max(r.rgb[col, r.height - 1 - row], packed)  # rgb's layout: _store
+                        ti.atomic_max(out[col, r.height - 1 - row], packed)  # the frame's layout: _store
