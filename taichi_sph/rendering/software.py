@@ -606,7 +606,7 @@ class SoftwareRenderer:
         # LANES pixels of a row at a time, in straight-line code without branches per pixel, which the
         # compiler can vectorise: a pixel at a time took 1.3x as long (one thread), 16 lanes 10% less
         # for three times the compile time. A run of LANES empty pixels (most of a frame) is copied.
-        # On a CPU only the tiles drawn since the last copy: elsewhere src and dst hold 0 (see
+        # On a CPU only the tiles drawn in this frame: elsewhere src and dst hold 0 (see
         # _drawn_pixels).
         if ti.static(self.tiled):
             ti.loop_config(block_dim=1)
