@@ -157,9 +157,10 @@ def test_a_saved_state_carries_the_density_of_its_positions():
 def test_the_scatters_stripes_of_one_parity_never_write_the_same_node():
     """On a CPU the scatter to the grid runs by stripes of the SPH grid's cells (along x), in
     parallel without atomics, the even stripes adding into one copy of the sums and the odd ones into
-    another: two stripes of one parity must never write the same face or cell. Here the particles are thrown at random into a clump (the separation's pushes are largest) and
-    each stripe's written x-range is derived from where its particles are scattered: the cells c − 1
-    to c + 1 around each one's cell c."""
+    another: two stripes of one parity must never write the same face or cell. Here the particles
+    are thrown at random into a clump (the separation's pushes are largest), and each stripe's
+    written x-range is derived from where its particles are scattered: the cells c − 1 to c + 1
+    around each one's cell c."""
     raw = scene(2, [{"lower": [0.0, 0.0], "upper": [0.4, 0.3]}], simulation__solver="flip",
                 fluid__spacing=0.01, domain__upper=[1.0, 0.5])
     sim = Scene(resolve(raw, source="<test>"))
@@ -169,7 +170,7 @@ def test_the_scatters_stripes_of_one_parity_never_write_the_same_node():
     x[:n] = [0.3, 0.01] + rng.random((n, 2)) * [0.25, 0.25]  # half the area at random: pairs overlap
     sim.particles.x.from_numpy(x)
     solver._init_solid()
-    solver._to_grid()  # the grid's build and the separation's push: where the scatter finds them
+    solver._to_grid()  # the grid's build, the separation's push, the scatter (from where the push left them)
     x = sim.particles.x.to_numpy()[:n]  # where they were scattered
     slot_cell = np.searchsorted(grid.cell_start.to_numpy(), np.arange(n), side="right") - 1
     column = slot_cell % grid.res[0]  # each slot's cell when the stripes were cut

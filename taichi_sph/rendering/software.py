@@ -62,9 +62,9 @@ class SoftwareRenderer:
         self.dim = view.dim
         self.width, self.height = width, height = view.width, view.height
         # The frame, a pixel per u32 (r | g << 8 | b << 16 | opaque alpha << 24), laid out as GGUI's
-        # canvas takes it: (width, height), y up. On a CPU it is the host array the window shows,
-        # drawn into in place by the kernels (an argument of each: copied into such an array after
-        # every frame, the copy was 1.0 ms of the 2D demo's 6.9); on a GPU, a Taichi ndarray.
+        # canvas takes it: (width, height), y up. On a CPU it is the host array the window shows, which
+        # the kernels (it is an argument of each) draw into in place: a field copied into such an
+        # array after every frame cost 1.0 ms of the 2D demo's 6.9. On a GPU, a Taichi ndarray.
         # Drawn through _put / _store, which take (row down, column) like the buffers below.
         self.tiled = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)  # see _tiles
         self.frame = np.zeros((width, height), np.uint32) if self.tiled else ti.ndarray(ti.u32, (width, height))
@@ -358,7 +358,7 @@ class SoftwareRenderer:
                     else:  # 2D paints its discs over the background as it goes
                         self._store(out, row, col, ti.u32(BACKGROUND_PACKED))
                     self.owner[row, col] = -1
-            if ti.static(self.dim == 3):  # 2D: in any order, the highest slot wins by its test
+            if ti.static(self.dim == 3):  # 2D: in slot order (the bin fill's), the highest slot wins
                 self._sort(bins, start, end)
                 for r in range(TILE):
                     self.row_far[t, r] = EMPTY
@@ -505,7 +505,8 @@ class SoftwareRenderer:
         return d
 
     @ti.kernel
-    def _lines_3d(self, mvp: ti.types.matrix(4, 4, ti.f32), far: ti.f32, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
+    def _lines_3d(self, mvp: ti.types.matrix(4, 4, ti.f32), far: ti.f32,
+                  out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
         for e in range(self.edges):
             a = self._to_screen(mvp, self.view.box[2 * e])
             b = self._to_screen(mvp, self.view.box[2 * e + 1])
@@ -556,7 +557,8 @@ class SoftwareRenderer:
         z[row, col] = 0.0 if q == EMPTY else q / (DEPTH_LEVELS - 1) * far
 
     @ti.func
-    def _drawn_pixels(self, task: ti.template(), a: ti.template(), b: ti.template(), c: ti.template(), value):
+    def _drawn_pixels(self, task: ti.template(), a: ti.template(), b: ti.template(), c: ti.template(),
+                      value):
         """task(a, b, c, row, col, value) at every pixel of the surface's buffers that may have changed.
         On a CPU only the tiles drawn in this frame (the depth's linearisation 1.1 -> 0.6 ms a
         3D frame): elsewhere no particle is, nor was when the tile was last drawn, so z holds 0 there

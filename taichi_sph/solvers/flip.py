@@ -533,7 +533,8 @@ class FLIP(Solver):
                     off += (p[I - e] + p[I + e]) / (self.dx[a] * self.dx[a])
                 diag = self.diag[I]
                 if diag > 0:
-                    p[I] = p[I] + SOR * ((rhs[I] + off) / diag - p[I])  # (not +=: an atomic add in a parallel loop)
+                    # (Not +=: in a parallel loop that is an atomic add.)
+                    p[I] = p[I] + SOR * ((rhs[I] + off) / diag - p[I])
                     if ti.static(positive):
                         p[I] = ti.max(p[I], self.pressure_floor[None])
 
