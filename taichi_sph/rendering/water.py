@@ -9,10 +9,10 @@ the upper left, and a bright rim where the water meets the air). Particles the b
 (spray) are drawn as small droplets; foam is white mixed into the water where the particles are fast
 (the flow breaking), never where it is slow, so a resting tank shows none.
 
-Every pass is a parallel loop over the particles, the grid's nodes or the frame's pixels, the same
-on a CPU and a GPU (atomic adds into the grid); a frame of the demo's 10k particles at 1280×720
-costs 5.2-5.4 ms on one CPU thread, drawn into the frame the window shows (6.9 ms before the composition's
-inside cells and the frame drawn in place; benchmarks/frames.py).
+Every pass is a loop over the particles, the grid's nodes or the frame's pixels, the same on a CPU
+and a GPU (the splat serial on a CPU, atomic adds into the grid on a GPU); a frame of the demo's 10k
+particles at 1280×720 costs 5.2-5.4 ms on one CPU thread, drawn into the frame the window shows
+(6.9 ms before the composition's inside cells and the frame drawn in place; benchmarks/frames.py).
 """
 import math
 
