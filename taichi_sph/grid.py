@@ -183,6 +183,12 @@ class Grid:
         return start, end
 
     @ti.func
+    def columns_range(self, row, c0, c1):
+        """The slots of cells c0 .. c1 − 1 along x in row `row` (the linear index of the cell's other
+        axes): one contiguous range."""
+        return self.cell_start[row * self.res[0] + c0], self.cell_start[row * self.res[0] + c1]
+
+    @ti.func
     def for_each_neighbor(self, i, xi, task: ti.template(), acc: ti.template()):
         """Call task(i, j, x_i − x_j, |x_i − x_j|², acc) for every slot j with |x_i − x_j| < h.
 

@@ -36,11 +36,10 @@ def init(arch: str = "cpu", debug: bool = False, kernel_profiler: bool = False,
                 default_fp=ti.f32, kernel_profiler=kernel_profiler,
                 **({"cpu_max_num_threads": threads} if threads else {}))
     cfg = ti.lang.impl.current_cfg()
-    actual = cfg.arch.name
-    if actual in ("x64", "arm64"):
-        pin_workers(cfg.cpu_max_num_threads)  # `threads`, TI_CPU_MAX_NUM_THREADS or one per core
     # Report backends by the names `--arch` takes (docs/cli.md).
-    _started = "cpu" if actual in ("x64", "arm64") else actual
+    _started = "cpu" if cfg.arch.name in ("x64", "arm64") else cfg.arch.name
+    if _started == "cpu":
+        pin_workers(cfg.cpu_max_num_threads)  # `threads`, TI_CPU_MAX_NUM_THREADS or one per core
     if arch != "cpu" and _started == "cpu":
         print(f"warning: the {arch} backend is not available here; running on the CPU", file=sys.stderr)
     return _started

@@ -242,19 +242,18 @@ class Water2D:
                 y0, y1 = self.cell_y[j], self.cell_y[j + 1]
                 a00, a10 = self.attr[i, j], self.attr[i + 1, j]
                 a01, a11 = self.attr[i, j + 1], self.attr[i + 1, j + 1]
+                bottom, top = a00 * (1 - fx) + a10 * fx, a01 * (1 - fx) + a11 * fx
                 lowest = ti.min(ti.min(a00[0], a10[0]), ti.min(a01[0], a11[0]))
                 if lowest > INSIDE:
                     # Inside the body at all four corners, so at every pixel between them: there the
                     # edge's alpha and the rim's band are exactly 1 and 0, and the water is its colour
                     # (the same pixels as the general case, a third fewer operations).
-                    bottom, top = a00 * (1 - fx) + a10 * fx, a01 * (1 - fx) + a11 * fx
                     for y in range(y0, y1):
                         fy = self.row_frac[y]
                         a = bottom * (1 - fy) + top * fy
                         water = ti.Vector([a[1], a[2], a[3]]) / a[0]
                         r._store(out, r.height - 1 - y, col, r._pack(ti.min(water, 1.0)))
                 elif ti.max(ti.max(a00[0], a10[0]), ti.max(a01[0], a11[0])) > EDGE[0]:
-                    bottom, top = a00 * (1 - fx) + a10 * fx, a01 * (1 - fx) + a11 * fx
                     for y in range(y0, y1):
                         row, packed = r.height - 1 - y, ti.u32(BACKGROUND_PACKED)
                         fy = self.row_frac[y]

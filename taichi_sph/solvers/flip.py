@@ -215,9 +215,9 @@ class FLIP(Solver):
         # The pressure is the grid's, sampled by the transfer back; refresh() reorders the particles
         # between steps (its own rebuild), which must not part a particle from its pressure.
         grid.carry(particles.pressure)
-        # On a CPU the sweeps run serially (serial_sweeps), the scatter to the grid in parallel
-        # without atomics (_scatter_stripes), and the solves and the particle half are one launch
-        # (_solve_to_particles).
+        # On a CPU each solve's sweeps run serially, the two solves side by side (cpu_solves), the
+        # scatter to the grid in parallel without atomics (_scatter_stripes), and the solves and the
+        # particle half are one launch (_solve_to_particles).
         self.serial = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
         # The scatter's stripes: columns of the SPH grid's cells (the particles are sorted by cell, a
         # row along x contiguous). A particle moves at most a gap after the grid's build (the
@@ -306,7 +306,8 @@ class FLIP(Solver):
             for b in ti.static(range(self.dim)):
                 w *= own[b] + off[b] * (1.0 - 2.0 * own[b])  # the neighbour's part where off is 1
             if w > 0:
-                self._acc(self.cell_sums, copy, c + off * step, ti.Vector([w / self.rest_count, 0.0, 0.0, 0.0]))
+                fill = ti.Vector([w / self.rest_count, 0.0, 0.0, 0.0])  # cell_sums' first component
+                self._acc(self.cell_sums, copy, c + off * step, fill)
 
     # --- 5. particles ---------------------------------------------------------------------------
     @ti.func
@@ -422,13 +423,14 @@ class FLIP(Solver):
         the 2D demo 1.085x, the 3D dam break 1.07x. The even and then the odd stripes into one copy,
         two loops, compiled the scatter twice (the 3D first step 2.4 s longer). Each stripe is given
         WORKER_BLOCK iterations."""
-        res0, rows = self.grid.res[0], self.grid.num_cells // self.grid.res[0]
+        res0 = self.grid.res[0]
         for t in range(WORKER_BLOCK * self.stripes):
             if t % WORKER_BLOCK == 0:
                 k = t // WORKER_BLOCK
                 c0, c1 = k * self.stripe, ti.min((k + 1) * self.stripe, res0)
-                for row in range(rows):
-                    for i in range(self.grid.cell_start[row * res0 + c0], self.grid.cell_start[row * res0 + c1]):
+                for row in range(self.grid.num_cells // res0):
+                    start, end = self.grid.columns_range(row, c0, c1)
+                    for i in range(start, end):
                         self._scatter(i, k % 2)
 
     @ti.func
@@ -545,7 +547,7 @@ class FLIP(Solver):
             self.sweep(p, rhs, positive)
 
     @ti.func
-    def serial_sweeps(self, sweeps):
+    def cpu_solves(self, sweeps):
         """A CPU: one sweep over a few thousand cells costs less than waking the thread pool (4x
         faster serial, measured on 2 cores), so each solve's sweeps run in one serial loop: one task
         to compile, where the unrolled form compiles 2 SWEEPS_PER_LAUNCH tasks (1.3 s of a 2D scene's
@@ -677,7 +679,7 @@ class FLIP(Solver):
         # each, the 2D demo: 1.05-1.06x). The whole step in one launch was 1.08x, but a 3D scene's
         # first step then compiled in 12.3 s instead of 6.7 (this: 7.1 s; the grid half with the
         # solves: 1.06-1.07x, 7.3-8.1 s).
-        self.serial_sweeps(sweeps)
+        self.cpu_solves(sweeps)
         self.to_particles()
 
     def step(self):
