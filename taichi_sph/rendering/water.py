@@ -73,30 +73,29 @@ class Water2D:
         self.row_cell = ti.field(ti.i32, renderer.height)  # per pixel row (y up): its cell's j
         self.row_frac = ti.field(ti.f32, renderer.height)  # and its place in it
         self.cell_y = ti.field(ti.i32, self.nodes[1])  # per row of cells: its lowest pixel row (y up)
+        self.col_cell = ti.field(ti.i32, renderer.width)  # likewise per pixel column: its cell's i
+        self.col_frac = ti.field(ti.f32, renderer.width)
+        self.cell_x = ti.field(ti.i32, self.nodes[0])  # per column of cells: its first pixel column
 
     def draw(self):
         r, view = self.renderer, self.view
-        self._grid(self.v_ref, self.foam)
         # Pixel (col, row) → grid coordinates, an affine map (rows count down, y up).
         a_x = 1.0 / (view.scale * self.cell)
         b_x = ((0.5 - view.offset[0]) / view.scale + view.lower[0] - self.origin[0]) / self.cell
         a_y = -1.0 / (view.scale * self.cell)
         b_y = ((r.height - 0.5 - view.offset[1]) / view.scale + view.lower[1] - self.origin[1]) / self.cell
-        to_grid = ti.Vector([a_x, b_x, a_y, b_y])
-        self._frame(to_grid, view.scale, view.offset[0], view.offset[1], view.radius * r.height, r.frame)
+        self._draw(self.v_ref, self.foam, ti.Vector([a_x, b_x, a_y, b_y]), view.scale, view.offset[0],
+                   view.offset[1], view.radius * r.height, r.frame)
 
-    # Two kernels a frame, each pass a loop of its own in them: six launches were 0.8 ms of Python a
-    # frame (7.9 ms, now 7.1 on one thread).
+    # One kernel a frame, each pass a loop of its own in it: six launches were 0.8 ms of Python a frame
+    # (7.9 ms, then 7.1 on one thread), two 0.1 ms more than one.
     @ti.kernel
-    def _grid(self, v_ref: ti.f32, foam_max: ti.f32):
+    def _draw(self, v_ref: ti.f32, foam_max: ti.f32, to_grid: ti.types.vector(4, ti.f32), scale: ti.f32,
+              off_x: ti.f32, off_y: ti.f32, radius_px: ti.f32, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
         self._splat(v_ref)
         self._filter(self.acc, self.smooth, 0)
         self._filter(self.smooth, self.acc, 1)
         self._nodes(foam_max)
-
-    @ti.kernel
-    def _frame(self, to_grid: ti.types.vector(4, ti.f32), scale: ti.f32, off_x: ti.f32, off_y: ti.f32,
-               radius_px: ti.f32, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
         self._compose(out, to_grid)
         self.renderer.box_lines_2d(out, self._dry, to_grid)  # the container's edges, behind the water
         self._droplets(out, scale, off_x, off_y, radius_px)
@@ -140,10 +139,15 @@ class Water2D:
         """The binomial filter (1 4 6 4 1)/16 along one axis."""
         for i, j in src:
             total = ti.Vector.zero(ti.f32, 6)
-            for k, w in ti.static(zip(range(-2, 3), (1.0, 4.0, 6.0, 4.0, 1.0))):
-                a, b = i + (k if axis == 0 else 0), j + (k if axis == 1 else 0)
-                if 0 <= a < src.shape[0] and 0 <= b < src.shape[1]:
-                    total += w / 16.0 * src[a, b]
+            m = i if ti.static(axis == 0) else j
+            if 2 <= m < src.shape[axis] - 2:  # all five taps on the grid: no tests (2x faster)
+                for k, w in ti.static(zip(range(-2, 3), (1.0, 4.0, 6.0, 4.0, 1.0))):
+                    total += w / 16.0 * src[i + (k if axis == 0 else 0), j + (k if axis == 1 else 0)]
+            else:
+                for k, w in ti.static(zip(range(-2, 3), (1.0, 4.0, 6.0, 4.0, 1.0))):
+                    a, b = i + (k if axis == 0 else 0), j + (k if axis == 1 else 0)
+                    if 0 <= a < src.shape[0] and 0 <= b < src.shape[1]:
+                        total += w / 16.0 * src[a, b]
             dst[i, j] = total
 
     @ti.func
@@ -203,75 +207,94 @@ class Water2D:
 
     # --- the frame -----------------------------------------------------------------------------
     @ti.func
+    def _first_at_least(self, table: ti.template(), n, value):
+        """The first index k < n with table[k] >= value (n if none), table rising."""
+        lo, hi = 0, n
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if table[mid] < value:
+                lo = mid + 1
+            else:
+                hi = mid
+        return lo
+
+    @ti.func
     def _compose(self, out: ti.template(), to_grid):
-        """Every pixel once, column by column (a column of the frame is contiguous in memory): the
-        background, or the water interpolated from the four corners of its grid cell. A column visits
-        only the cells that may hold water (wet_lo to wet_hi, from `_nodes`), each over its own rows
-        (cell_y), the corners read once; a cell without water at its corners, and the rest of the
-        column, is background, written in plain loops (4.2 ms a frame of the demo became 3.3, one
-        thread)."""
+        """Every pixel once: the background, or the water interpolated from the four corners of its
+        grid cell. The pixels are visited cell by cell, the corners read and the cell classified once
+        for its few pixel columns, each pixel column contiguous in memory. A column of cells visits
+        only the cells that may hold water (wet_lo to wet_hi, from `_nodes`); a cell without water at
+        its corners, and the rest of the column, is background, written in plain loops."""
         r = self.renderer
         background = ti.Vector(BACKGROUND)
         for y in range(r.height):  # the rows' cells and fractions, the same in every column
             gy = (r.height - 1 - y) * to_grid[2] + to_grid[3]
             self.row_cell[y] = ti.cast(ti.floor(gy), ti.i32)
             self.row_frac[y] = gy - self.row_cell[y]
-        for j in range(self.nodes[1]):  # cell j's rows: cell_y[j] <= y < cell_y[j + 1] (row_cell rises)
-            lo, hi = 0, r.height
-            while lo < hi:
-                mid = (lo + hi) // 2
-                if self.row_cell[mid] < j:
-                    lo = mid + 1
-                else:
-                    hi = mid
-            self.cell_y[j] = lo
-        for col in range(r.width):
+        for col in range(r.width):  # and the columns'
             gx = col * to_grid[0] + to_grid[1]
-            i = ti.cast(ti.floor(gx), ti.i32)
-            fx = gx - i
-            j_lo, j_hi = 0, -1
-            if 0 <= i < self.nodes[0] - 1:
-                j_lo = ti.max(ti.min(self.wet_lo[i], self.wet_lo[i + 1]) - 1, 0)
-                j_hi = ti.min(ti.max(self.wet_hi[i], self.wet_hi[i + 1]), self.nodes[1] - 2)
+            self.col_cell[col] = ti.cast(ti.floor(gx), ti.i32)
+            self.col_frac[col] = gx - self.col_cell[col]
+        # Cell j's rows: cell_y[j] <= y < cell_y[j + 1]; cell column i's: cell_x[i] <= col < cell_x[i + 1].
+        for j in range(self.nodes[1]):
+            self.cell_y[j] = self._first_at_least(self.row_cell, r.height, j)
+        for i in range(self.nodes[0]):
+            self.cell_x[i] = self._first_at_least(self.col_cell, r.width, i)
+        for col in range(r.width):  # beyond the grid: background
+            if self.col_cell[col] < 0 or self.col_cell[col] >= self.nodes[0] - 1:
+                for y in range(r.height):
+                    r._store(out, r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
+        for i in range(self.nodes[0] - 1):
+            c0, c1 = self.cell_x[i], self.cell_x[i + 1]
+            j_lo = ti.max(ti.min(self.wet_lo[i], self.wet_lo[i + 1]) - 1, 0)
+            j_hi = ti.min(ti.max(self.wet_hi[i], self.wet_hi[i + 1]), self.nodes[1] - 2)
             y_end = 0  # the rows below it are drawn
             if j_lo <= j_hi:
                 y_end = self.cell_y[j_lo]
-            for y in range(0, y_end):
-                r._store(out, r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
+            for col in range(c0, c1):
+                for y in range(0, y_end):
+                    r._store(out, r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
             for j in range(j_lo, j_hi + 1):
                 y0, y1 = self.cell_y[j], self.cell_y[j + 1]
                 a00, a10 = self.attr[i, j], self.attr[i + 1, j]
                 a01, a11 = self.attr[i, j + 1], self.attr[i + 1, j + 1]
-                bottom, top = a00 * (1 - fx) + a10 * fx, a01 * (1 - fx) + a11 * fx
                 lowest = ti.min(ti.min(a00[0], a10[0]), ti.min(a01[0], a11[0]))
                 if lowest > INSIDE:
                     # Inside the body at all four corners, so at every pixel between them: there the
                     # edge's alpha and the rim's band are exactly 1 and 0, and the water is its colour
                     # (the same pixels as the general case, a third fewer operations).
-                    for y in range(y0, y1):
-                        fy = self.row_frac[y]
-                        a = bottom * (1 - fy) + top * fy
-                        water = ti.Vector([a[1], a[2], a[3]]) / a[0]
-                        r._store(out, r.height - 1 - y, col, r._pack(ti.min(water, 1.0)))
+                    for col in range(c0, c1):
+                        fx = self.col_frac[col]
+                        bottom, top = a00 * (1 - fx) + a10 * fx, a01 * (1 - fx) + a11 * fx
+                        for y in range(y0, y1):
+                            fy = self.row_frac[y]
+                            a = bottom * (1 - fy) + top * fy
+                            water = ti.Vector([a[1], a[2], a[3]]) / a[0]
+                            r._store(out, r.height - 1 - y, col, r._pack(ti.min(water, 1.0)))
                 elif ti.max(ti.max(a00[0], a10[0]), ti.max(a01[0], a11[0])) > EDGE[0]:
-                    for y in range(y0, y1):
-                        row, packed = r.height - 1 - y, ti.u32(BACKGROUND_PACKED)
-                        fy = self.row_frac[y]
-                        a = bottom * (1 - fy) + top * fy
-                        t = ti.min(ti.max((a[0] - EDGE[0]) / (EDGE[1] - EDGE[0]), 0.0), 1.0)
-                        alpha = t * t * (3.0 - 2.0 * t)
-                        if alpha > 0:
-                            # The surface line: a thin bright band just inside the edge.
-                            inside = ti.min(ti.max((a[0] - EDGE[1]) / RIM_DEPTH, 0.0), 1.0)
-                            water = ti.Vector([a[1], a[2], a[3]]) / a[0] + RIM * alpha * (1.0 - inside)
-                            packed = r._pack(ti.min(background * (1.0 - alpha) + water * alpha, 1.0))
-                        r._store(out, row, col, packed)
+                    for col in range(c0, c1):
+                        fx = self.col_frac[col]
+                        bottom, top = a00 * (1 - fx) + a10 * fx, a01 * (1 - fx) + a11 * fx
+                        for y in range(y0, y1):
+                            packed = ti.u32(BACKGROUND_PACKED)
+                            fy = self.row_frac[y]
+                            a = bottom * (1 - fy) + top * fy
+                            t = ti.min(ti.max((a[0] - EDGE[0]) / (EDGE[1] - EDGE[0]), 0.0), 1.0)
+                            alpha = t * t * (3.0 - 2.0 * t)
+                            if alpha > 0:
+                                # The surface line: a thin bright band just inside the edge.
+                                inside = ti.min(ti.max((a[0] - EDGE[1]) / RIM_DEPTH, 0.0), 1.0)
+                                water = ti.Vector([a[1], a[2], a[3]]) / a[0] + RIM * alpha * (1.0 - inside)
+                                packed = r._pack(ti.min(background * (1.0 - alpha) + water * alpha, 1.0))
+                            r._store(out, r.height - 1 - y, col, packed)
                 else:
-                    for y in range(y0, y1):
-                        r._store(out, r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
+                    for col in range(c0, c1):
+                        for y in range(y0, y1):
+                            r._store(out, r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
                 y_end = y1
-            for y in range(y_end, r.height):
-                r._store(out, r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
+            for col in range(c0, c1):
+                for y in range(y_end, r.height):
+                    r._store(out, r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
 
     @ti.func
     def _dry(self, row, col, to_grid):
