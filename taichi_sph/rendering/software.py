@@ -119,6 +119,9 @@ class SoftwareRenderer:
         if self.dim == 2:
             if self.view.style == "surface":
                 self.water_2d().draw()  # every pixel, not tile by tile
+                self.signature = None  # so the next frame of discs draws every tile
+            elif self.tiled:  # a CPU: projected, painted and walled in one launch
+                self._draw_discs(self.view.radius * self.height, self._redraw_all(), self.frame)
             else:
                 self._project_2d(self.view.radius * self.height)
                 self._tiles(0.0)
@@ -182,27 +185,28 @@ class SoftwareRenderer:
         """A packed pixel at (row counted down, column) of the frame `out`."""
         out[col, self.height - 1 - row] = packed
 
+    @ti.func
+    def _load(self, out: ti.template(), row, col):
+        return out[col, self.height - 1 - row]
+
     # --- tiles ---------------------------------------------------------------------------------
     def _tiles(self, far: float, spheres: bool = True):
         """Depth and owner of every pixel, then its colour (`spheres` False: the background alone,
-        where the surface style colours the particles' pixels itself). On a CPU: bin the particles
-        to tiles and draw each tile in one thread. On a GPU, thousands of threads want work and
-        atomics are cheap: every particle splats its own footprint, with atomics per pixel (one
-        thread per tile also lost fragments of tiles holding thousands of particles on lavapipe's
-        Vulkan)."""
+        where the surface style colours the particles' pixels itself). On a CPU (3D; 2D paints its
+        discs in _draw_discs): bin the particles to tiles and draw each tile in one thread. On a GPU,
+        thousands of threads want work and atomics are cheap: every particle splats its own
+        footprint, with atomics per pixel (one thread per tile also lost fragments of tiles holding
+        thousands of particles on lavapipe's Vulkan)."""
         if self.tiled:
+            # The surface style too: it shades only pixels a particle covers now, in tiles drawn
+            # now, so a tile without particles now or when last drawn is as it was (the 3D surface
+            # frame 44.3 -> 42.5 ms on one thread, when every tile was drawn and copied).
             self._bin_count()
             total = int(self.tile_start[self.tiles])
             if total > self.bins.shape[0]:  # a close camera: big spheres cover many tiles
                 self.bins = ti.field(ti.i32, max(total, 2 * self.bins.shape[0]))
             self._bin_fill(self.bins)
-            # The surface style too: it shades only pixels a particle covers now, in tiles drawn
-            # now, so a tile without particles now or when last drawn is as it was (the 3D surface
-            # frame 44.3 -> 42.5 ms on one thread, when every tile was drawn and copied).
-            signature = self._signature()
-            everything = signature != self.signature
-            self._draw_tiles(self.bins, far, everything, spheres, self.frame)
-            self.signature = signature
+            self._draw_tiles(self.bins, far, self._redraw_all(), spheres, self.frame)
         else:
             self._splat_depth(far)
             self._splat_owner(far)
@@ -261,9 +265,6 @@ class SoftwareRenderer:
 
     @ti.kernel
     def _bin_fill(self, bins: ti.template()):
-        # 2D, on a CPU: serial, so that each tile's particles are in increasing slot order, the order
-        # _draw_tiles paints them in (the highest slot wins).
-        ti.loop_config(serialize=self.dim == 2)
         for i in range(self.particles.n[None]):
             c_lo, c_hi, r_lo, r_hi = self._footprint(i)
             for ty, tx in ti.ndrange((r_lo // TILE, r_hi // TILE + 1), (c_lo // TILE, c_hi // TILE + 1)):
@@ -292,14 +293,9 @@ class SoftwareRenderer:
 
     @ti.func
     def _order_key(self, i):
-        """Tiles draw their particles in increasing key: nearest first (3D), highest slot first (2D),
-        so that the winner of a pixel usually comes first and the rest are turned away cheaply."""
-        key = 0.0
-        if ti.static(self.dim == 2):
-            key = -ti.cast(i, ti.f32)
-        else:
-            key = self.screen[i][2]
-        return key
+        """Tiles draw their particles nearest first, so that the winner of a pixel usually comes first
+        and the rest are turned away cheaply."""
+        return self.screen[i][2]
 
     @ti.func
     def _sort(self, bins: ti.template(), start, end):
@@ -329,6 +325,13 @@ class SoftwareRenderer:
             d = ti.max(d, r)
         return d
 
+    def _redraw_all(self) -> bool:
+        """Whether every tile is to be drawn, not only those with particles now or when last drawn:
+        the view changed since the last frame (`_signature`)."""
+        signature = self._signature()
+        changed, self.signature = signature != self.signature, signature
+        return changed
+
     def _signature(self):
         """What the pixels of a tile without particles depend on: the style, and the 2D framing or
         the 3D camera (walls and solids are drawn where they put them)."""
@@ -338,77 +341,112 @@ class SoftwareRenderer:
         return (self.view.style, tuple(np.ravel(cam.get_view_matrix()).tolist()),
                 tuple(np.ravel(cam.get_projection_matrix(self.width / self.height)).tolist()))
 
+    @ti.func
+    def _rows(self, s, r_lo, r_hi):
+        """The rows (r_lo .. r_hi clipped further) whose pixel centres the disc or sphere s may
+        reach: its extent widened by CHORD_SLACK for rounding (the pixel test itself decides)."""
+        top = ti.max(ti.cast(ti.ceil(s[1] - s[3] - 0.5 - CHORD_SLACK), ti.i32), r_lo)
+        bottom = ti.min(ti.cast(ti.floor(s[1] + s[3] - 0.5 + CHORD_SLACK), ti.i32) + 1, r_hi + 1)
+        return top, bottom
+
+    @ti.func
+    def _chord(self, s, row, c_lo, c_hi):
+        """The columns (c_lo .. c_hi clipped further) whose pixel centres s's chord in `row` may
+        reach, widened likewise."""
+        dy = (row + 0.5 - s[1]) / s[3]
+        half = s[3] * ti.sqrt(ti.max(1.0 - dy * dy, 0.0))
+        first = ti.max(ti.cast(ti.ceil(s[0] - half - 0.5 - CHORD_SLACK), ti.i32), c_lo)
+        last = ti.min(ti.cast(ti.floor(s[0] + half - 0.5 + CHORD_SLACK), ti.i32) + 1, c_hi + 1)
+        return first, last
+
+    @ti.func
+    def _clear_tile(self, t, out: ti.template()):
+        """Tile t empty: 3D its depth and owner, 2D the background (2D on a CPU keeps no owner)."""
+        row0, row1, col0, col1 = self._tile_box(t)
+        if ti.static(self.dim == 3):
+            for row in range(row0, row1):
+                for col in range(col0, col1):
+                    self.depth[row, col] = EMPTY
+                    self.owner[row, col] = -1
+        else:
+            for col in range(col0, col1):  # the frame's columns are contiguous
+                for row in range(row0, row1):
+                    self._store(out, row, col, ti.u32(BACKGROUND_PACKED))
+
+    @ti.kernel
+    def _draw_discs(self, radius_px: ti.f32, everything: ti.i32, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
+        """2D on a CPU, in one launch: the discs projected; the tiles that discs covered in the last
+        frame (all where `everything`) back to the background; every disc painted in slot order on one
+        thread, so that the highest slot covering a pixel wins (as a GPU's atomics decide), and the
+        tiles it covers counted for the next frame; the walls where no disc is. A tile that no disc
+        covered holds the background, walls and solids, as a cleared one would before they are drawn
+        again. Not tile by tile: a disc 6 px across lies in 2.3 tiles of 16 on average, each clipping
+        its rows again, and the bins cost 0.5 ms. The 2D demo's frame, one thread (benchmarks/frames.py
+        against b84ddfc): 4.4-4.5 -> 2.8 ms, the same pixels."""
+        self._project_discs(radius_px)
+        for t in range(self.tiles):
+            if everything or self.last_count[t] != 0:
+                self.last_count[t] = 0
+                self._clear_tile(t, out)
+        ti.loop_config(serialize=True)
+        for i in range(self.particles.n[None]):
+            s = self.screen[i]
+            c_lo, c_hi, r_lo, r_hi = self._footprint(i)
+            for ty, tx in ti.ndrange((r_lo // TILE, r_hi // TILE + 1), (c_lo // TILE, c_hi // TILE + 1)):
+                t = ty * self.tiles_x + tx
+                self.last_count[t] = self.last_count[t] + 1  # (serial: no atomic)
+            top, bottom = self._rows(s, r_lo, r_hi)
+            for row in range(top, bottom):
+                first, last = self._chord(s, row, c_lo, c_hi)
+                for col in range(first, last):
+                    if self._fragment(s, col, row, 0.0) >= 0:
+                        self._store(out, row, col, self.packed[i])
+        self.box_lines_2d(out, self._no_particle, 0)
+
     @ti.kernel
     def _draw_tiles(self, bins: ti.template(), far: ti.f32, everything: ti.i32, spheres: ti.template(),
                     out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
+        """3D on a CPU: each tile's spheres, nearest first, then its pixels coloured."""
         # A tile's cost varies with its particles: hand them out one by one, not in even shares.
         ti.loop_config(block_dim=1)
         for t in range(self.tiles):
             start, end = self.tile_start[t], self.tile_start[t + 1]
-            self.changed[t] = 0
-            if not (everything or end > start or self.last_count[t] != 0):
+            self.changed[t] = everything or end > start or self.last_count[t] != 0
+            if not self.changed[t]:
                 continue  # no particles now or when last drawn: as it was
             self.last_count[t] = end - start
-            self.changed[t] = 1
+            self._clear_tile(t, out)
             row0, row1, col0, col1 = self._tile_box(t)
-            for row in range(row0, row1):
-                for col in range(col0, col1):
-                    if ti.static(self.dim == 3):  # 2D: the owner alone (every disc is at depth 0)
-                        self.depth[row, col] = EMPTY
-                    else:  # 2D paints its discs over the background as it goes
-                        self._store(out, row, col, ti.u32(BACKGROUND_PACKED))
-                    self.owner[row, col] = -1
-            if ti.static(self.dim == 3):  # 2D: in slot order (the bin fill's), the highest slot wins
-                self._sort(bins, start, end)
-                for r in range(TILE):
-                    self.row_far[t, r] = EMPTY
+            self._sort(bins, start, end)
+            for r in range(TILE):
+                self.row_far[t, r] = EMPTY
             farthest = EMPTY
             for k in range(start, end):
                 i = bins[k]
                 s = self.screen[i]
-                # The particle's nearest depth: no pixel of it is nearer (2D: all are 0).
-                near = 0 if ti.static(self.dim == 2) else self._quantize(s[2] - self.sphere_radius[None], far)
-                # 3D: the tile is covered by nearer particles everywhere: skip it. (2D draws every
-                # disc: skipping the rest once a tile is covered cost more than it saved unsorted.)
-                hidden = False
-                if ti.static(self.dim == 3):
-                    hidden = near > farthest
-                if not hidden:
+                # The particle's nearest depth: no pixel of it is nearer. The tile is covered by nearer
+                # particles everywhere: skip it.
+                near = self._quantize(s[2] - self.sphere_radius[None], far)
+                if near <= farthest:
                     c_lo, c_hi, r_lo, r_hi = self._footprint(i)
-                    # Only the pixels whose centres the disc's chords reach, widened by CHORD_SLACK
-                    # for rounding, are tested (the test itself decides).
-                    top = ti.max(ti.cast(ti.ceil(s[1] - s[3] - 0.5 - CHORD_SLACK), ti.i32), ti.max(r_lo, row0))
-                    bottom = ti.min(ti.cast(ti.floor(s[1] + s[3] - 0.5 + CHORD_SLACK), ti.i32) + 1,
-                                    ti.min(r_hi + 1, row1))
+                    top, bottom = self._rows(s, ti.max(r_lo, row0), ti.min(r_hi, row1 - 1))
                     for row in range(top, bottom):
-                        if ti.static(self.dim == 3):
-                            if near > self.row_far[t, row - row0]:
-                                continue  # nearer particles cover the row's every pixel
-                        dy = (row + 0.5 - s[1]) / s[3]
-                        half = s[3] * ti.sqrt(ti.max(1.0 - dy * dy, 0.0))
-                        first = ti.max(ti.cast(ti.ceil(s[0] - half - 0.5 - CHORD_SLACK), ti.i32), ti.max(c_lo, col0))
-                        last = ti.min(ti.cast(ti.floor(s[0] + half - 0.5 + CHORD_SLACK), ti.i32) + 1,
-                                      ti.min(c_hi + 1, col1))
+                        if near > self.row_far[t, row - row0]:
+                            continue  # nearer particles cover the row's every pixel
+                        first, last = self._chord(s, row, ti.max(c_lo, col0), ti.min(c_hi, col1 - 1))
                         for col in range(first, last):
-                            if ti.static(self.dim == 2):  # in increasing slot order: the highest wins
-                                if self._fragment(s, col, row, far) >= 0:
+                            best = self.depth[row, col]
+                            if near < best or (near == best and i > self.owner[row, col]):
+                                q = self._fragment(s, col, row, far)
+                                if q >= 0 and (q < best or (q == best and i > self.owner[row, col])):
+                                    self.depth[row, col] = q
                                     self.owner[row, col] = i
-                                    self._store(out, row, col, self.packed[i])
-                            else:
-                                best = self.depth[row, col]
-                                if near < best or (near == best and i > self.owner[row, col]):
-                                    q = self._fragment(s, col, row, far)
-                                    if q >= 0 and (q < best or (q == best and i > self.owner[row, col])):
-                                        self.depth[row, col] = q
-                                        self.owner[row, col] = i
-                if ti.static(self.dim == 3):
                     if (k - start) % CULL_EVERY == CULL_EVERY - 1:
                         farthest = self._farthest(t, row0, row1, col0, col1)
-            # 3D: coloured while the tile's pixels are in cache; an empty tile is only background.
-            if ti.static(self.dim == 3):
-                for row in range(row0, row1):
-                    for col in range(col0, col1):
-                        self._compose_pixel(out, row, col, spheres)
+            # Coloured while the tile's pixels are in cache; an empty tile is only background.
+            for row in range(row0, row1):
+                for col in range(col0, col1):
+                    self._compose_pixel(out, row, col, spheres)
 
     @ti.kernel
     def _compose(self, spheres: ti.template(), out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
@@ -445,6 +483,10 @@ class SoftwareRenderer:
     # --- 2D ------------------------------------------------------------------------------------
     @ti.kernel
     def _project_2d(self, radius_px: ti.f32):
+        self._project_discs(radius_px)
+
+    @ti.func
+    def _project_discs(self, radius_px):
         for i in range(self.particles.n[None]):
             centre = self.view.pos[i] * ti.Vector([self.width, self.height])
             # Rows count down from the top; the depth is any positive number (nothing is behind the camera).
@@ -463,12 +505,14 @@ class SoftwareRenderer:
                 p = a + (b - a) * (s / steps)
                 col, row = ti.cast(ti.floor(p[0]), ti.i32), ti.cast(ti.floor(self.height - p[1]), ti.i32)
                 col, row = ti.min(ti.max(col, 0), self.width - 1), ti.min(ti.max(row, 0), self.height - 1)
-                if behind(row, col, arg):
+                if behind(out, row, col, arg):
                     self._put(out, row, col, ti.Vector(BOX_COLOR))
 
     @ti.func
-    def _no_particle(self, row, col, unused):
-        return self.owner[row, col] < 0
+    def _no_particle(self, out: ti.template(), row, col, unused):
+        # A disc's colour is never the background's (the colour map's blue is 89/255 or more, the
+        # background's 26), and the discs are drawn before the walls and the solids.
+        return self._load(out, row, col) == ti.u32(BACKGROUND_PACKED)
 
     @ti.kernel
     def _lines_2d(self, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):

@@ -297,7 +297,7 @@ class Water2D:
                     r._store(out, r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
 
     @ti.func
-    def _dry(self, row, col, to_grid):
+    def _dry(self, out: ti.template(), row, col, to_grid):
         """Less than half the pixel covered by the water's edge."""
         return self._coverage_at(col * to_grid[0] + to_grid[1], row * to_grid[2] + to_grid[3]) < \
             0.5 * (EDGE[0] + EDGE[1])
