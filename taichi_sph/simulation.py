@@ -85,17 +85,22 @@ class Scene:
 
     def advance(self, steps: int = 1):
         """Take `steps` solver steps; `time` adds up the step each one actually took."""
-        if steps > 0 and self.solver.refresh_to_step:
+        solver = self.solver
+        if steps > 0 and solver.refresh_to_step:
             self.observe()
-        dt = float(self.solver.dt[None])
+        # Looked up once: each attribute of a Taichi data-oriented object costs 1-4 us from Python, a
+        # few per cent of a 2 ms flip step.
+        step, adaptive, in_step = solver.step, solver.adaptive, solver.density_in_step
+        emitting = self.emitters.count > 0
+        dt = float(solver.dt[None])
         for _ in range(steps):
-            self.solver.step()
-            if self.solver.adaptive:  # the solver chose this step's length (CFL)
-                dt = float(self.solver.dt[None])
+            step()
+            if adaptive:  # the solver chose this step's length (CFL)
+                dt = float(solver.dt[None])
             self.step_count += 1
             self.time += dt
-            self._observed = self.solver.density_in_step
-            if self.emitters.emit(self.time, dt):
+            self._observed = in_step
+            if emitting and self.emitters.emit(self.time, dt):
                 self.solver.refresh()  # the new particles need densities (and a place in the grid)
                 self._observed = True
 

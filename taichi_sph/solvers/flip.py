@@ -136,9 +136,10 @@ GAP = 0.95  # of Δx: the separation parts pairs closer than this
 WORKER_BLOCK = 512
 
 
-def whole_launches(sweeps: int) -> int:
-    """`sweeps` rounded up to whole launches of SWEEPS_PER_LAUNCH, at least one."""
-    return max(1, math.ceil(sweeps / SWEEPS_PER_LAUNCH)) * SWEEPS_PER_LAUNCH
+def whole_launches(sweeps):
+    """`sweeps` rounded up to whole launches of SWEEPS_PER_LAUNCH, at least one (in Python or in a
+    kernel)."""
+    return ((ti.max(sweeps, 1) + SWEEPS_PER_LAUNCH - 1) // SWEEPS_PER_LAUNCH) * SWEEPS_PER_LAUNCH
 
 
 @ti.data_oriented
@@ -674,12 +675,13 @@ class FLIP(Solver):
         self.to_particles()
 
     @ti.kernel
-    def _solve_to_particles(self, sweeps: ti.i32):
+    def _solve_to_particles(self, cold: ti.i32):
         # A CPU: both solves and the particle half in one launch (benchmarks/ab.py against a launch
         # each, the 2D demo: 1.05-1.06x). The whole step in one launch was 1.08x, but a 3D scene's
         # first step then compiled in 12.3 s instead of 6.7 (this: 7.1 s; the grid half with the
-        # solves: 1.06-1.07x, 7.3-8.1 s).
-        self.cpu_solves(sweeps)
+        # solves: 1.06-1.07x, 7.3-8.1 s). The sweeps are counted here: read from Python, the field
+        # cost 16 us a step.
+        self.cpu_solves(whole_launches(self.iterations[None] * ti.select(cold, COLD_START, 1)))
         self.to_particles()
 
     def step(self):
@@ -688,12 +690,12 @@ class FLIP(Solver):
         # The first step after a reset has no last step's pressure to start from: it solves to the
         # hydrostatic profile (a deep column needs ~its depth in cells of sweeps), so that a fluid at
         # rest is not set moving by the solve's residual.
-        sweeps = whole_launches(int(self.iterations[None]) * (COLD_START if self._cold else 1))
-        self._cold = False
+        cold, self._cold = self._cold, False
         self._to_grid()
         if self.serial:
-            self._solve_to_particles(sweeps)
+            self._solve_to_particles(cold)
             return
+        sweeps = int(whole_launches(int(self.iterations[None]) * (COLD_START if cold else 1)))
         self.solve(self.pressure, self.rhs, sweeps, positive=True)
         # The drift's potential has both signs; its source is local: a launch's sweeps resolve it.
         self.solve(self.spread, self.rhs_spread, SWEEPS_PER_LAUNCH, positive=False)
