@@ -136,6 +136,7 @@ GAP = 0.95  # of Δx: the separation parts pairs closer than this
 WORKER_BLOCK = 512
 
 
+@ti.pyfunc
 def whole_launches(sweeps):
     """`sweeps` rounded up to whole launches of SWEEPS_PER_LAUNCH, at least one (in Python or in a
     kernel)."""
