@@ -206,40 +206,6 @@ def test_the_tiled_and_the_splatting_rasterizers_draw_the_same_frame(dim):
     assert np.array_equal(a, b)
 
 
-def test_a_renderer_kept_over_a_moving_scene_draws_each_frame_as_a_new_one_would():
-    # On a CPU a tile that no particle covers now or covered when last drawn is not drawn again, and
-    # a 2D tile that discs newly cover is painted over without being cleared (software.py): no frame
-    # may show either. Flip's fluid moves far between frames; an obstacle and the walls are drawn
-    # under and over it; two frames are drawn as water's surface (W), and H's reframing comes
-    # later. The colour scale is fixed, as a new view's would not be.
-    raw = {"simulation": {"dim": 2, "solver": "flip"}, "fluid": {"spacing": 0.02},
-           "domain": {"lower": [0.0, 0.0], "upper": [1.0, 0.5]},
-           "block": [{"lower": [0.0, 0.0], "upper": [0.4, 0.3]}],
-           "obstacle": [{"shape": "sphere", "center": [0.6, 0.1], "radius": 0.08}],
-           "render": {"width": 200, "height": 100, "color_by": "speed", "color_max": 2.0}}
-    sim = Scene(resolve(raw, source="<test>"))
-    kept = SoftwareRenderer(sim)
-    whole = SoftwareRenderer(sim, view=kept.view)  # draws every tile, as a new renderer does
-
-    def frame():
-        sim.advance(4)
-        whole.signature = None
-        return kept.render(), whole.render()
-
-    differ = 0
-    for k in range(12):
-        kept.view.style = "surface" if k in (3, 4) else "particles"
-        if k == 8:
-            kept.view.fit(0.25, 1.0)
-        a, b = frame()
-        differ += int(not np.array_equal(a, b))
-    assert differ == 0
-    # The control: told that no tile was drawn last time, the kept renderer leaves stale discs.
-    kept.last_count.fill(0)
-    a, b = frame()
-    assert not np.array_equal(a, b)
-
-
 def test_the_3d_surface_has_no_foam_on_still_water_and_foam_where_it_breaks():
     # A layer over the floor, its surface particles hopping about as a settling tank's do (issue 21:
     # max |v| 0.11 m/s, here 0.1 v_ref at random): switching foam off changes no pixel. The control:

@@ -487,8 +487,10 @@ def test_w_asks_for_the_other_style_and_the_surface_is_drawn_by_the_software_ren
 @pytest.mark.parametrize("dim", [2, 3])
 def test_a_frame_drawn_over_the_last_one_is_the_frame_drawn_afresh(dim):
     """The software renderer redraws (and copies to the window) only the tiles that have particles
-    now or had them when last drawn, while the view stays: frame after frame, as the fluid moves
-    and the view is reframed or orbited, the picture shown is that of a new renderer."""
+    now or had them when last drawn, while the view stays, and in 2D paints discs over the tiles they
+    newly cover without clearing them: frame after frame, as the fluid moves, the view is reframed or
+    orbited, and (2D) W draws the water's surface for a frame, the picture shown is that of a
+    renderer that draws every tile, as a new one does."""
     from taichi_sph.rendering.software import SoftwareRenderer
 
     blocks = [{"lower": [0.0] * dim, "upper": [0.3, 0.5, 0.3][:dim]}]
@@ -496,17 +498,26 @@ def test_a_frame_drawn_over_the_last_one_is_the_frame_drawn_afresh(dim):
     raw["obstacle"] = [{"shape": "sphere", "center": [0.7, 0.2, 0.2][:dim], "radius": 0.08}]
     sim = simulation(raw)
     shown = SoftwareRenderer(sim, 320, 180, "none")
-    for frame in range(4):
-        sim.advance(40 if dim == 3 else 150)  # the column collapses: particles leave tiles, enter others
-        if frame == 2:
-            shown.view.fit(0.0, 0.7) if dim == 2 else shown.view.orbit(30.0, 20.0)
+    afresh = SoftwareRenderer(sim, 320, 180, "none", view=shown.view)
+
+    def frame(steps=40 if dim == 3 else 150):
+        sim.advance(steps)  # the column collapses: particles leave tiles, enter others
         shown.draw()
-        if frame == 0:
-            continue  # its first frame is drawn afresh (each renderer compiles its kernels: seconds)
-        afresh = SoftwareRenderer(sim, 320, 180, "none", view=shown.view)
+        afresh.signature = None  # every tile drawn, as by a new renderer
         afresh.draw()
-        np.testing.assert_array_equal(shown.to_display(), afresh.to_display(),
-                                      err_msg=f"frame {frame}")
+        return shown.to_display().copy(), afresh.to_display()
+
+    for k in range(4):
+        if k == 1:
+            shown.view.fit(0.0, 0.7) if dim == 2 else shown.view.orbit(30.0, 20.0)
+        if dim == 2:
+            shown.view.style = "surface" if k == 2 else "particles"
+        over, whole = frame()
+        np.testing.assert_array_equal(over, whole, err_msg=f"frame {k}")
+    # The control: told that no tile held particles when last drawn, it leaves stale ones behind.
+    shown.last_count.fill(0)
+    over, whole = frame(150)
+    assert not np.array_equal(over, whole)
     if dim == 3:
         # The surface style too (its depth comes from the same tiles): the frame drawn over the last
         # equals the one the same renderer draws when it must redraw every tile (a new view).
