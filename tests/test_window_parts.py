@@ -484,23 +484,22 @@ def test_w_asks_for_the_other_style_and_the_surface_is_drawn_by_the_software_ren
     assert view.style == "surface"
 
 
-@pytest.mark.parametrize("dim", [2, 3])
-def test_a_frame_drawn_over_the_last_one_is_the_frame_drawn_afresh(dim):
-    """The software renderer redraws (and copies to the window) only the tiles that have particles
-    now or had them when last drawn, while the view stays, and in 2D paints discs over the tiles they
-    newly cover without clearing them: frame after frame, as the fluid moves, the view is reframed or
-    orbited, and (2D) W draws the water's surface for a frame, the picture shown is that of a
+def test_a_frame_drawn_over_the_last_one_is_the_frame_drawn_afresh():
+    """In 3D the software renderer redraws (and copies to the window) only the tiles that have
+    particles now or had them when last drawn, while the view stays (2D draws every frame whole):
+    frame after frame, as the fluid moves and the view is orbited, the picture shown is that of a
     renderer that draws every tile, as a new one does."""
     from taichi_sph.rendering.software import SoftwareRenderer
 
-    blocks = [{"lower": [0.0] * dim, "upper": [0.3, 0.5, 0.3][:dim]}]
-    raw = scene(dim, blocks, fluid__spacing=0.05 if dim == 3 else 0.02, domain__upper=[1.0, 0.8, 0.4][:dim])
-    raw["obstacle"] = [{"shape": "sphere", "center": [0.7, 0.2, 0.2][:dim], "radius": 0.08}]
+    dim = 3
+    blocks = [{"lower": [0.0] * dim, "upper": [0.3, 0.5, 0.3]}]
+    raw = scene(dim, blocks, fluid__spacing=0.05, domain__upper=[1.0, 0.8, 0.4])
+    raw["obstacle"] = [{"shape": "sphere", "center": [0.7, 0.2, 0.2], "radius": 0.08}]
     sim = simulation(raw)
     shown = SoftwareRenderer(sim, 320, 180, "none")
     afresh = SoftwareRenderer(sim, 320, 180, "none", view=shown.view)
 
-    def frame(steps=40 if dim == 3 else 150):
+    def frame(steps=40):
         sim.advance(steps)  # the column collapses: particles leave tiles, enter others
         shown.draw()
         afresh.signature = None  # every tile drawn, as by a new renderer
@@ -508,25 +507,16 @@ def test_a_frame_drawn_over_the_last_one_is_the_frame_drawn_afresh(dim):
         return shown.to_display().copy(), afresh.to_display()
 
     for k in range(4):
-        if k == 1:
-            shown.view.fit(0.0, 0.7) if dim == 2 else shown.view.orbit(30.0, 20.0)
-        if dim == 2:
-            shown.view.style = "surface" if k == 2 else "particles"
+        if k == 2:
+            shown.view.orbit(30.0, 20.0)
         over, whole = frame()
         np.testing.assert_array_equal(over, whole, err_msg=f"frame {k}")
     # The control: told that no tile held particles when last drawn, it leaves stale ones behind.
     shown.last_count.fill(0)
     over, whole = frame(150)
     assert not np.array_equal(over, whole)
-    if dim == 3:
-        # The surface style too (its depth comes from the same tiles): the frame drawn over the last
-        # equals the one the same renderer draws when it must redraw every tile (a new view).
-        shown.view.style = "surface"
-        shown.draw()
-        for frame in range(2):
-            sim.advance(40)
-            shown.draw()
-            over = shown.to_display().copy()
-            shown.signature = None  # as after a new view: every tile drawn, the frame copied whole
-            shown.draw()
-            np.testing.assert_array_equal(over, shown.to_display(), err_msg=f"surface frame {frame}")
+    # The surface style too (its depth comes from the same tiles; the new style redraws every tile).
+    shown.view.style = "surface"
+    for k in range(3):
+        over, whole = frame()
+        np.testing.assert_array_equal(over, whole, err_msg=f"surface frame {k}")

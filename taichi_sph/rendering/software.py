@@ -119,9 +119,9 @@ class SoftwareRenderer:
         if self.dim == 2:
             if self.view.style == "surface":
                 self.water_2d().draw()  # every pixel, not tile by tile
-                self.signature = None  # so the next frame of discs draws every tile
-            elif self.tiled:  # a CPU: projected, painted and walled in one launch
-                self._draw_discs(self.view.radius * self.height, self._redraw_all(), self.frame)
+            elif self.tiled:  # a CPU: the background, then the discs projected, painted and walled
+                self.clear()
+                self._draw_discs(self.view.radius * self.height, self.frame)
             else:
                 self._project_2d(self.view.radius * self.height)
                 self._tiles(0.0)
@@ -141,6 +141,20 @@ class SoftwareRenderer:
                 self._solid_owner_pass(mvp, far)
                 self._solid_compose(ti.Vector(eye), self.frame)
             self._lines_3d(mvp, far, self.frame)
+
+    def clear(self):
+        """The whole frame the background: on a CPU NumPy's fill of the host array (0.09 ms at 1280 ×
+        720; the same stores in a Taichi loop, which LLVM does not vectorise, 0.9 ms), on a GPU a
+        kernel (Taichi's own Ndarray.fill refuses a u32 above 2^31)."""
+        if isinstance(self.frame, np.ndarray):
+            self.frame.fill(BACKGROUND_PACKED)
+        else:
+            self._clear(self.frame)
+
+    @ti.kernel
+    def _clear(self, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
+        for col, y in ti.ndrange(self.width, self.height):
+            out[col, y] = ti.u32(BACKGROUND_PACKED)
 
     def water_2d(self):
         """The 2D surface style's drawing (water.Water2D), made when first asked for."""
@@ -359,42 +373,19 @@ class SoftwareRenderer:
         last = ti.min(ti.cast(ti.floor(s[0] + half - 0.5 + CHORD_SLACK), ti.i32) + 1, c_hi + 1)
         return first, last
 
-    @ti.func
-    def _clear_tile(self, t, out: ti.template()):
-        """Tile t empty: 3D its depth and owner, 2D the background (2D on a CPU keeps no owner)."""
-        row0, row1, col0, col1 = self._tile_box(t)
-        if ti.static(self.dim == 3):
-            for row in range(row0, row1):
-                for col in range(col0, col1):
-                    self.depth[row, col] = EMPTY
-                    self.owner[row, col] = -1
-        else:
-            for col in range(col0, col1):  # the frame's columns are contiguous
-                for row in range(row0, row1):
-                    self._store(out, row, col, ti.u32(BACKGROUND_PACKED))
-
     @ti.kernel
-    def _draw_discs(self, radius_px: ti.f32, everything: ti.i32, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
-        """2D on a CPU, in one launch: the discs projected; the tiles that discs covered in the last
-        frame (all where `everything`) back to the background; every disc painted in slot order on one
-        thread, so that the highest slot covering a pixel wins (as a GPU's atomics decide), and the
-        tiles it covers counted for the next frame; the walls where no disc is. A tile that no disc
-        covered holds the background, walls and solids, as a cleared one would before they are drawn
-        again. Not tile by tile: a disc 6 px across lies in 2.3 tiles of 16 on average, each clipping
-        its rows again, and the bins cost 0.5 ms. The 2D demo's frame, one thread (benchmarks/frames.py
-        against b84ddfc): 4.4-4.5 -> 2.8 ms, the same pixels."""
+    def _draw_discs(self, radius_px: ti.f32, out: ti.types.ndarray(dtype=ti.u32, ndim=2)):
+        """2D on a CPU, over the background, in one launch: the discs projected, painted in slot order
+        on one thread, so that the highest slot covering a pixel wins (as a GPU's atomics decide), and
+        the walls where no disc is. The background is `clear()`'s. Not tile by tile: a disc 6 px
+        across lies in 2.3 tiles of 16 on average, each clipping its rows again, and the bins cost
+        0.5 ms. The 2D demo's frame, one thread (benchmarks/frames.py against b84ddfc, which binned
+        them): 4.7-4.9 -> 2.5-2.6 ms, the same pixels."""
         self._project_discs(radius_px)
-        for t in range(self.tiles):
-            if everything or self.last_count[t] != 0:
-                self.last_count[t] = 0
-                self._clear_tile(t, out)
         ti.loop_config(serialize=True)
         for i in range(self.particles.n[None]):
             s = self.screen[i]
             c_lo, c_hi, r_lo, r_hi = self._footprint(i)
-            for ty, tx in ti.ndrange((r_lo // TILE, r_hi // TILE + 1), (c_lo // TILE, c_hi // TILE + 1)):
-                t = ty * self.tiles_x + tx
-                self.last_count[t] = self.last_count[t] + 1  # (serial: no atomic)
             top, bottom = self._rows(s, r_lo, r_hi)
             for row in range(top, bottom):
                 first, last = self._chord(s, row, c_lo, c_hi)
@@ -415,8 +406,11 @@ class SoftwareRenderer:
             if not self.changed[t]:
                 continue  # no particles now or when last drawn: as it was
             self.last_count[t] = end - start
-            self._clear_tile(t, out)
             row0, row1, col0, col1 = self._tile_box(t)
+            for row in range(row0, row1):
+                for col in range(col0, col1):
+                    self.depth[row, col] = EMPTY
+                    self.owner[row, col] = -1
             self._sort(bins, start, end)
             for r in range(TILE):
                 self.row_far[t, r] = EMPTY

@@ -20,7 +20,7 @@ import taichi as ti
 
 from ..config.scales import reference_speed
 from .ggui import BACKGROUND
-from .software import BACKGROUND_PACKED, FOAM, FOAM_SPEED, OPAQUE  # foam: the 3D surface's thresholds and colour
+from .software import FOAM, FOAM_SPEED, OPAQUE  # foam: the 3D surface's thresholds and colour
 
 CELL = 1.0  # the grid's cell, in particle spacings: at rest each node then holds about one particle
 MARGIN = 4  # nodes beyond the container on each side (the splat's and the filter's reach)
@@ -84,6 +84,7 @@ class Water2D:
         b_x = ((0.5 - view.offset[0]) / view.scale + view.lower[0] - self.origin[0]) / self.cell
         a_y = -1.0 / (view.scale * self.cell)
         b_y = ((r.height - 0.5 - view.offset[1]) / view.scale + view.lower[1] - self.origin[1]) / self.cell
+        r.clear()  # the background: _compose writes the water alone
         self._draw(self.v_ref, self.foam, ti.Vector([a_x, b_x, a_y, b_y]), view.scale, view.offset[0],
                    view.offset[1], view.radius * r.height, r.frame)
 
@@ -220,11 +221,11 @@ class Water2D:
 
     @ti.func
     def _compose(self, out: ti.template(), to_grid):
-        """Every pixel once: the background, or the water interpolated from the four corners of its
-        grid cell. The pixels are visited cell by cell, the corners read and the cell classified once
-        for its few pixel columns, each pixel column contiguous in memory. A column of cells visits
-        only the cells that may hold water (wet_lo to wet_hi, from `_nodes`); a cell without water at
-        its corners, and the rest of the column, is background, written in plain loops."""
+        """The water over the background (the frame's fill), every pixel that may hold it once,
+        interpolated from the four corners of its grid cell. The pixels are visited cell by cell, the
+        corners read and the cell classified once for its few pixel columns, each pixel column
+        contiguous in memory; a column of cells visits only the cells that may hold water (wet_lo to
+        wet_hi, from `_nodes`)."""
         r = self.renderer
         background = ti.Vector(BACKGROUND)
         for y in range(r.height):  # the rows' cells and fractions, the same in every column
@@ -240,20 +241,10 @@ class Water2D:
             self.cell_y[j] = self._first_at_least(self.row_cell, r.height, j)
         for i in range(self.nodes[0]):
             self.cell_x[i] = self._first_at_least(self.col_cell, r.width, i)
-        for col in range(r.width):  # beyond the grid: background
-            if self.col_cell[col] < 0 or self.col_cell[col] >= self.nodes[0] - 1:
-                for y in range(r.height):
-                    r._store(out, r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
         for i in range(self.nodes[0] - 1):
             c0, c1 = self.cell_x[i], self.cell_x[i + 1]
             j_lo = ti.max(ti.min(self.wet_lo[i], self.wet_lo[i + 1]) - 1, 0)
             j_hi = ti.min(ti.max(self.wet_hi[i], self.wet_hi[i + 1]), self.nodes[1] - 2)
-            y_end = 0  # the rows below it are drawn
-            if j_lo <= j_hi:
-                y_end = self.cell_y[j_lo]
-            for col in range(c0, c1):
-                for y in range(0, y_end):
-                    r._store(out, r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
             for j in range(j_lo, j_hi + 1):
                 y0, y1 = self.cell_y[j], self.cell_y[j + 1]
                 a00, a10 = self.attr[i, j], self.attr[i + 1, j]
@@ -276,7 +267,6 @@ class Water2D:
                         fx = self.col_frac[col]
                         bottom, top = a00 * (1 - fx) + a10 * fx, a01 * (1 - fx) + a11 * fx
                         for y in range(y0, y1):
-                            packed = ti.u32(BACKGROUND_PACKED)
                             fy = self.row_frac[y]
                             a = bottom * (1 - fy) + top * fy
                             t = ti.min(ti.max((a[0] - EDGE[0]) / (EDGE[1] - EDGE[0]), 0.0), 1.0)
@@ -285,16 +275,8 @@ class Water2D:
                                 # The surface line: a thin bright band just inside the edge.
                                 inside = ti.min(ti.max((a[0] - EDGE[1]) / RIM_DEPTH, 0.0), 1.0)
                                 water = ti.Vector([a[1], a[2], a[3]]) / a[0] + RIM * alpha * (1.0 - inside)
-                                packed = r._pack(ti.min(background * (1.0 - alpha) + water * alpha, 1.0))
-                            r._store(out, r.height - 1 - y, col, packed)
-                else:
-                    for col in range(c0, c1):
-                        for y in range(y0, y1):
-                            r._store(out, r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
-                y_end = y1
-            for col in range(c0, c1):
-                for y in range(y_end, r.height):
-                    r._store(out, r.height - 1 - y, col, ti.u32(BACKGROUND_PACKED))
+                                r._store(out, r.height - 1 - y, col,
+                                         r._pack(ti.min(background * (1.0 - alpha) + water * alpha, 1.0)))
 
     @ti.func
     def _dry(self, out: ti.template(), row, col, to_grid):
