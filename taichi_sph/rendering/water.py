@@ -10,9 +10,11 @@ the upper left, and a bright rim where the water meets the air). Particles the b
 (the flow breaking), never where it is slow, so a resting tank shows none.
 
 Every pass is a loop over the particles, the grid's nodes or the frame's pixels, the same on a CPU
-and a GPU (the splat serial on a CPU, atomic adds into the grid on a GPU); a frame of the demo's 10k
-particles at 1280×720 costs 5.2-5.4 ms on one CPU thread, drawn into the frame the window shows
-(6.9 ms before the composition's inside cells and the frame drawn in place; benchmarks/frames.py).
+and a GPU (the splat serial on a CPU, atomic adds into the grid on a GPU), all in one kernel over the
+renderer's background. A frame of the demo's 10k particles at 1280×720, one CPU thread, drawn into
+the frame the window shows, beside b84ddfc's in one process: 1.13-1.17x its speed (5.4-5.6 ms
+against 6.1-6.5 on a busy host; b84ddfc read 5.2-5.4 on a quieter one): composed cell by cell,
+the filter's inner nodes without bounds tests, the background NumPy's fill.
 """
 import math
 
