@@ -45,6 +45,17 @@ def init(arch: str = "cpu", debug: bool = False, kernel_profiler: bool = False,
     return _started
 
 
+def on_cpu() -> bool:
+    """Whether Taichi runs on a CPU backend (x64, arm64)."""
+    return ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
+
+
+# Taichi 1.7.4's CPU backend hands a worker at least WORKER_GRAIN iterations of a parallel loop at a
+# time: a loop of fewer than twice that runs on one worker whatever the thread count, and a loop that
+# hands out a few large tasks gives each this many iterations, one of which does the work.
+WORKER_GRAIN = 512
+
+
 # --- CPU worker threads --------------------------------------------------------------------------
 # Taichi's CPU backend runs a parallel loop on a pool of worker threads that sleep between loops.
 # Left to the scheduler on the 2-core VM here, a loop's second worker was often woken on the core of

@@ -26,6 +26,7 @@ import numpy as np
 import taichi as ti
 
 from ..config.scales import reference_speed
+from ..runtime import on_cpu
 from ..scan import PrefixSum
 from .ggui import BACKGROUND, BOX_COLOR, ParticleView
 from .obstacle_mesh import COLOR as SOLID_COLOR
@@ -66,7 +67,7 @@ class SoftwareRenderer:
         # the kernels (it is an argument of each) draw into in place: a field copied into such an
         # array after every frame cost 1.0 ms of the 2D demo's 6.9. On a GPU, a Taichi ndarray.
         # Drawn through _put / _store, which take (row down, column) like the buffers below.
-        self.tiled = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)  # see _tiles
+        self.tiled = on_cpu()  # see _tiles
         self.frame = np.zeros((width, height), np.uint32) if self.tiled else ti.ndarray(ti.u32, (width, height))
         self.depth = ti.field(ti.i32, (height, width))
         self.owner = ti.field(ti.i32, (height, width))

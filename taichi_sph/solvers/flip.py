@@ -121,6 +121,7 @@ import numpy as np
 import taichi as ti
 
 from ..geometry import signed_distance
+from ..runtime import WORKER_GRAIN, on_cpu
 from .base import Solver
 
 AIR, FLUID, SOLID = 0, 1, 2
@@ -131,9 +132,6 @@ SWELL_BAND = 0.08  # an inner cell's particles this far below ρ0 on average are
 COLD_START = 8  # times the sweeps, in the first step after a reset
 THETA_MIN = 0.01  # the nearest the surface may come to a fluid cell's centre, in cells (conditioning)
 GAP = 0.95  # of Δx: the separation parts pairs closer than this
-# A Taichi CPU worker takes at least 512 iterations of a parallel loop at a time: a loop that hands
-# out a few large tasks gives each this many iterations, one of which does the work.
-WORKER_BLOCK = 512
 
 
 @ti.pyfunc
@@ -220,7 +218,7 @@ class FLIP(Solver):
         # On a CPU each solve's sweeps run serially, the two solves side by side (cpu_solves), the
         # scatter to the grid in parallel without atomics (_scatter_stripes), and the solves and the
         # particle half are one launch (_solve_to_particles).
-        self.serial = ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
+        self.serial = on_cpu()
         # The scatter's stripes: columns of the SPH grid's cells (the particles are sorted by cell, a
         # row along x contiguous). A particle moves at most a gap after the grid's build (the
         # separation's push is at most half of one) and writes nodes up to a cell from its own: the
@@ -424,11 +422,11 @@ class FLIP(Solver):
         Against the serial scatter (0.50 ms of the 2D demo's 2.4 ms step on 2 threads), benchmarks/ab.py:
         the 2D demo 1.085x, the 3D dam break 1.07x. The even and then the odd stripes into one copy,
         two loops, compiled the scatter twice (the 3D first step 2.4 s longer). Each stripe is given
-        WORKER_BLOCK iterations."""
+        WORKER_GRAIN iterations."""
         res0 = self.grid.res[0]
-        for t in range(WORKER_BLOCK * self.stripes):
-            if t % WORKER_BLOCK == 0:
-                k = t // WORKER_BLOCK
+        for t in range(WORKER_GRAIN * self.stripes):
+            if t % WORKER_GRAIN == 0:
+                k = t // WORKER_GRAIN
                 c0, c1 = k * self.stripe, ti.min((k + 1) * self.stripe, res0)
                 for row in range(self.grid.num_cells // res0):
                     start, end = self.grid.columns_range(row, c0, c1)
@@ -555,11 +553,11 @@ class FLIP(Solver):
         to compile, where the unrolled form compiles 2 SWEEPS_PER_LAUNCH tasks (1.3 s of a 2D scene's
         6 s compile, twice that in 3D). The cells are visited in the same order. The pressure's and
         the drift's solves are independent: each has a worker of its own."""
-        for t in range(2 * WORKER_BLOCK):
+        for t in range(2 * WORKER_GRAIN):
             if t == 0:
                 for _ in range(sweeps):
                     self.sweep(self.pressure, self.rhs, True)
-            elif t == WORKER_BLOCK:
+            elif t == WORKER_GRAIN:
                 for _ in range(SWEEPS_PER_LAUNCH):
                     self.sweep(self.spread, self.rhs_spread, False)
 
