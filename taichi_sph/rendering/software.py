@@ -82,7 +82,7 @@ class SoftwareRenderer:
         self.tile_start = ti.field(ti.i32, self.tiles + 1)  # counts, then (scanned) where each begins
         self.cursor = ti.field(ti.i32, self.tiles)
         self.scan = PrefixSum(self.tiles)
-        # Tiles without particles, now and when last drawn, hold the same pixels as then (background,
+        # 3D: tiles without particles, now and when last drawn, hold the same pixels as then (background,
         # walls, solids): they are not drawn again while the view stays the same (`_signature`).
         # -1: not drawn yet.
         self.last_count = ti.field(ti.i32, self.tiles)
@@ -490,7 +490,7 @@ class SoftwareRenderer:
 
     @ti.func
     def box_lines_2d(self, out: ti.template(), behind: ti.template(), arg):
-        """The container's four edges, pixel by pixel, wherever behind(row, col, arg) says nothing of
+        """The container's four edges, pixel by pixel, wherever behind(out, row, col, arg) says nothing of
         the fluid covers the pixel (the water style's test differs from the particles')."""
         for e in range(4):
             a = self.view.box_px[2 * e] * ti.Vector([self.width, self.height])

@@ -229,7 +229,6 @@ class Water2D:
         contiguous in memory; a column of cells visits only the cells that may hold water (wet_lo to
         wet_hi, from `_nodes`)."""
         r = self.renderer
-        background = ti.Vector(BACKGROUND)
         for y in range(r.height):  # the rows' cells and fractions, the same in every column
             gy = (r.height - 1 - y) * to_grid[2] + to_grid[3]
             self.row_cell[y] = ti.cast(ti.floor(gy), ti.i32)
@@ -253,32 +252,35 @@ class Water2D:
                 a01, a11 = self.attr[i, j + 1], self.attr[i + 1, j + 1]
                 lowest = ti.min(ti.min(a00[0], a10[0]), ti.min(a01[0], a11[0]))
                 if lowest > INSIDE:
-                    # Inside the body at all four corners, so at every pixel between them: there the
-                    # edge's alpha and the rim's band are exactly 1 and 0, and the water is its colour
-                    # (the same pixels as the general case, a third fewer operations).
-                    for col in range(c0, c1):
-                        fx = self.col_frac[col]
-                        bottom, top = a00 * (1 - fx) + a10 * fx, a01 * (1 - fx) + a11 * fx
-                        for y in range(y0, y1):
-                            fy = self.row_frac[y]
-                            a = bottom * (1 - fy) + top * fy
-                            water = ti.Vector([a[1], a[2], a[3]]) / a[0]
-                            r._store(out, r.height - 1 - y, col, r._pack(ti.min(water, 1.0)))
+                    self._cell(out, c0, c1, y0, y1, a00, a10, a01, a11, True)
                 elif ti.max(ti.max(a00[0], a10[0]), ti.max(a01[0], a11[0])) > EDGE[0]:
-                    for col in range(c0, c1):
-                        fx = self.col_frac[col]
-                        bottom, top = a00 * (1 - fx) + a10 * fx, a01 * (1 - fx) + a11 * fx
-                        for y in range(y0, y1):
-                            fy = self.row_frac[y]
-                            a = bottom * (1 - fy) + top * fy
-                            t = ti.min(ti.max((a[0] - EDGE[0]) / (EDGE[1] - EDGE[0]), 0.0), 1.0)
-                            alpha = t * t * (3.0 - 2.0 * t)
-                            if alpha > 0:
-                                # The surface line: a thin bright band just inside the edge.
-                                inside = ti.min(ti.max((a[0] - EDGE[1]) / RIM_DEPTH, 0.0), 1.0)
-                                water = ti.Vector([a[1], a[2], a[3]]) / a[0] + RIM * alpha * (1.0 - inside)
-                                r._store(out, r.height - 1 - y, col,
-                                         r._pack(ti.min(background * (1.0 - alpha) + water * alpha, 1.0)))
+                    self._cell(out, c0, c1, y0, y1, a00, a10, a01, a11, False)
+
+    @ti.func
+    def _cell(self, out: ti.template(), c0, c1, y0, y1, a00, a10, a01, a11, inside: ti.template()):
+        """A cell's pixels (columns c0 .. c1 − 1, rows y0 .. y1 − 1, y up), the water interpolated from
+        its corners: `inside` the body at all four, where the edge's alpha and the rim's band are
+        exactly 1 and 0 (the same pixels as the general case, a third fewer operations), else with
+        the water's edge and its rim over the background."""
+        r = self.renderer
+        for col in range(c0, c1):
+            fx = self.col_frac[col]
+            bottom, top = a00 * (1 - fx) + a10 * fx, a01 * (1 - fx) + a11 * fx
+            for y in range(y0, y1):
+                fy = self.row_frac[y]
+                a = bottom * (1 - fy) + top * fy
+                water = ti.Vector([a[1], a[2], a[3]]) / a[0]
+                if ti.static(inside):
+                    r._store(out, r.height - 1 - y, col, r._pack(ti.min(water, 1.0)))
+                else:
+                    t = ti.min(ti.max((a[0] - EDGE[0]) / (EDGE[1] - EDGE[0]), 0.0), 1.0)
+                    alpha = t * t * (3.0 - 2.0 * t)
+                    if alpha > 0:
+                        # The surface line: a thin bright band just inside the edge.
+                        band = ti.min(ti.max((a[0] - EDGE[1]) / RIM_DEPTH, 0.0), 1.0)
+                        water += RIM * alpha * (1.0 - band)
+                        r._store(out, r.height - 1 - y, col,
+                                 r._pack(ti.min(ti.Vector(BACKGROUND) * (1.0 - alpha) + water * alpha, 1.0)))
 
     @ti.func
     def _dry(self, out: ti.template(), row, col, to_grid):
