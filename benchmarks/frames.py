@@ -16,10 +16,10 @@ round draws one frame with each renderer), and report the best and the median fr
 as the window takes it (the software renderer's drawn and copied into GGUI's canvas format, GGUI's
 offscreen drawn and read back). The reference is the software renderer as committed at REV (default
 `main`; or a file of another version), loaded into this same process: on a shared machine, only a
-comparison in one process, interleaved, sees the same load. The reference's frame is also compared
-pixel by pixel with the
-current one (max and mean absolute difference over the RGB channels, and the share of pixels that
-differ by more than 8 levels in any channel). `CPU` is the median CPU time a frame took, all threads
+comparison in one process, interleaved, sees the same load; in 2D also REV's surface style (its
+water.py, drawn by its renderer), the surface rows' reference. The reference's frames are also
+compared pixel by pixel with the current ones (max and mean absolute difference over the RGB
+channels, and the share of pixels that differ by more than 8 levels in any channel). `CPU` is the median CPU time a frame took, all threads
 together: on a machine loaded by others, CPU / cores is nearer what a quiet machine's frame takes
 than the wall time.
 """
@@ -40,29 +40,38 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 
-def reference_renderer(rev: str):
-    """The SoftwareRenderer class of software.py at git revision `rev` (or in file `rev`), as a module of this package
-    (its relative imports then find the current ggui.py and obstacle_mesh.py)."""
+def reference_module(rev: str, file: str, required: bool = True):
+    """rendering/`file` at git revision `rev` (or in file `rev`), as a module of this package (its
+    relative imports then find the current ggui.py and obstacle_mesh.py); None where `rev` has no such
+    file and it is not `required`."""
     if os.path.isfile(rev):  # a file of another version, e.g. one being tried out
         source = Path(rev).read_text()
     else:
         # The package was taichi_sph/render/ before it was taichi_sph/rendering/.
-        shown = [subprocess.run(["git", "show", f"{rev}:taichi_sph/{package}/software.py"], cwd=ROOT,
+        shown = [subprocess.run(["git", "show", f"{rev}:taichi_sph/{package}/{file}"], cwd=ROOT,
                                 capture_output=True, text=True) for package in ("rendering", "render")]
         found = [r for r in shown if r.returncode == 0]
         if not found:
-            raise SystemExit(f"no software.py at {rev}: {shown[-1].stderr.strip()}")
+            if not required:
+                return None
+            raise SystemExit(f"no {file} at {rev}: {shown[-1].stderr.strip()}")
         source = found[0].stdout
     # Taichi reads a kernel's source back from its file, so the old module must be a real file.
-    path = Path(tempfile.mkdtemp()) / "software_reference.py"
+    stem = Path(file).stem
+    path = Path(tempfile.mkdtemp()) / f"{stem}_reference.py"
     path.write_text(source)
-    name = "taichi_sph.rendering._software_reference"
+    name = f"taichi_sph.rendering._{stem}_reference"
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     module.__package__ = "taichi_sph.rendering"
     sys.modules[name] = module
     spec.loader.exec_module(module)
-    return module.SoftwareRenderer
+    return module
+
+
+def reference_renderer(rev: str):
+    """The SoftwareRenderer class of software.py at git revision `rev` (or in file `rev`)."""
+    return reference_module(rev, "software.py").SoftwareRenderer
 
 
 def timed(renderer):
@@ -150,6 +159,7 @@ def main():
     runtime.init(args.arch)
     args.configs = args.configs or ["configs/dam_break_3d.toml", "configs/dam_break_2d.toml"]
     Reference = reference_renderer(args.reference)
+    water = None if os.path.isfile(args.reference) else reference_module(args.reference, "water.py", required=False)
     results = []
     for path in args.configs:
         cfg = load(path, args.sets)
@@ -162,6 +172,10 @@ def main():
             rd.view.style = "particles"  # whatever the config's style: these rows are the particles'
         renderers["software surface"] = SoftwareRenderer(*size)
         renderers["software surface"].view.style = "surface"
+        if sim.dim == 2 and water is not None:  # the revision's 2D surface, drawn by its own renderer
+            old = renderers[f"software surface@{args.reference}"] = Reference(*size)
+            old.view.style = "surface"
+            old.water = water.Water2D(old)
         if not args.no_ggui:
             from taichi_sph.rendering.offscreen import OffscreenRenderer, VulkanUnavailable
 
@@ -180,22 +194,29 @@ def main():
                 times[name].append(wall)
                 cpu[name].append(used)
         ref = f"software@{args.reference}"
+        surface_ref = f"software surface@{args.reference}"
         case = {"config": path, "particles": sim.n, "dim": sim.dim, "size": [r["width"], r["height"]],
                 "renderers": {}}
         for name, ts in times.items():
             best, median = min(ts), statistics.median(ts)
+            # The surface rows against the revision's surface where it is drawn, the rest against its particles.
+            against = surface_ref if "surface" in name and surface_ref in times else ref
             case["renderers"][name] = {"best_ms": 1e3 * best, "median_ms": 1e3 * median,
                                        "cpu_ms": 1e3 * statistics.median(cpu[name]),
-                                       "reference_over_this": min(times[ref]) / best}
+                                       "reference_over_this": min(times[against]) / best}
         case["software_vs_reference"] = compare(images["software"], images[ref])
+        if surface_ref in images:
+            case["surface_vs_reference"] = compare(images["software surface"], images[surface_ref])
         results.append(case)
         print(f"{path}: {sim.n} particles, {sim.dim}D, {r['width']}x{r['height']}, best of {args.reps}")
         for name, c in case["renderers"].items():
             print(f"  {name:24s} {c['best_ms']:8.1f} ms (median {c['median_ms']:.1f}, CPU {c['cpu_ms']:.1f})  "
                   f"{c['reference_over_this']:6.2f}x the reference's speed")
-        d = case["software_vs_reference"]
-        print(f"  software vs reference: max |diff| {d['max']}, mean {d['mean']:.4f}, "
-              f"{100 * d['over_8']:.3f}% of pixels differ by more than 8")
+        for what in ("software", "surface"):
+            if f"{what}_vs_reference" in case:
+                d = case[f"{what}_vs_reference"]
+                print(f"  {what} vs reference: max |diff| {d['max']}, mean {d['mean']:.4f}, "
+                      f"{100 * d['over_8']:.3f}% of pixels differ by more than 8")
         if args.save:
             import imageio.v3 as iio
 

@@ -381,7 +381,7 @@ class SoftwareRenderer:
         the walls where no disc is. The background is `clear()`'s. Not tile by tile: a disc 6 px
         across lies in 2.3 tiles of 16 on average, each clipping its rows again, and the bins cost
         0.5 ms. The 2D demo's frame, one thread (benchmarks/frames.py against b84ddfc, which binned
-        them): 4.7-4.9 -> 2.5-2.6 ms, the same pixels."""
+        them): 4.5-4.9 -> 2.5-2.6 ms, the same pixels."""
         self._project_discs(radius_px)
         ti.loop_config(serialize=True)
         for i in range(self.particles.n[None]):

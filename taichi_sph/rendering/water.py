@@ -12,9 +12,9 @@ the upper left, and a bright rim where the water meets the air). Particles the b
 Every pass is a loop over the particles, the grid's nodes or the frame's pixels, the same on a CPU
 and a GPU (the splat serial on a CPU, atomic adds into the grid on a GPU), all in one kernel over the
 renderer's background. A frame of the demo's 10k particles at 1280×720, one CPU thread, drawn into
-the frame the window shows, beside b84ddfc's in one process: 1.13-1.17x its speed (5.4-5.6 ms
-against 6.1-6.5 on a busy host; b84ddfc read 5.2-5.4 on a quieter one): composed cell by cell,
-the filter's inner nodes without bounds tests, the background NumPy's fill.
+the frame the window shows, beside b84ddfc's in one process (benchmarks/frames.py): 4.5-4.7 ms
+against 4.9-5.3 (composed cell by cell, the filter's inner nodes without bounds tests, the
+background NumPy's fill).
 """
 import math
 
