@@ -226,8 +226,7 @@ class Water2D:
         """The water over the background (the frame's fill), every pixel that may hold it once,
         interpolated from the four corners of its grid cell. The pixels are visited cell by cell, the
         corners read and the cell classified once for its few pixel columns, each pixel column
-        contiguous in memory; a column of cells visits only the cells that may hold water (wet_lo to
-        wet_hi, from `_nodes`)."""
+        contiguous in memory; only the cells that may hold water are visited (`_wet_cells`)."""
         r = self.renderer
         for y in range(r.height):  # the rows' cells and fractions, the same in every column
             gy = (r.height - 1 - y) * to_grid[2] + to_grid[3]
@@ -242,28 +241,46 @@ class Water2D:
             self.cell_y[j] = self._first_at_least(self.row_cell, r.height, j)
         for i in range(self.nodes[0]):
             self.cell_x[i] = self._first_at_least(self.col_cell, r.width, i)
-        for i in range(self.nodes[0] - 1):
-            c0, c1 = self.cell_x[i], self.cell_x[i + 1]
-            j_lo = ti.max(ti.min(self.wet_lo[i], self.wet_lo[i + 1]) - 1, 0)
-            j_hi = ti.min(ti.max(self.wet_hi[i], self.wet_hi[i + 1]), self.nodes[1] - 2)
-            for j in range(j_lo, j_hi + 1):
-                y0, y1 = self.cell_y[j], self.cell_y[j + 1]
-                a00, a10 = self.attr[i, j], self.attr[i + 1, j]
-                a01, a11 = self.attr[i, j + 1], self.attr[i + 1, j + 1]
-                lowest = ti.min(ti.min(a00[0], a10[0]), ti.min(a01[0], a11[0]))
-                if lowest > INSIDE:
-                    self._cell(out, c0, c1, y0, y1, a00, a10, a01, a11, True)
-                elif ti.max(ti.max(a00[0], a10[0]), ti.max(a01[0], a11[0])) > EDGE[0]:
-                    self._cell(out, c0, c1, y0, y1, a00, a10, a01, a11, False)
+        if ti.static(r.tiled):  # a CPU: a column of cells at a time, its wet cells only
+            for i in range(self.nodes[0] - 1):
+                j_lo, j_hi = self._wet_cells(i)
+                for j in range(j_lo, j_hi + 1):
+                    self._cell(out, i, j)
+        else:  # a GPU: a thread per cell (a few hundred columns would leave it idle)
+            for i, j in ti.ndrange(self.nodes[0] - 1, self.nodes[1] - 1):
+                j_lo, j_hi = self._wet_cells(i)
+                if j_lo <= j <= j_hi:
+                    self._cell(out, i, j)
 
     @ti.func
-    def _cell(self, out: ti.template(), c0, c1, y0, y1, a00, a10, a01, a11, inside: ti.template()):
-        """A cell's pixels (columns c0 .. c1 − 1, rows y0 .. y1 − 1, y up), the water interpolated from
-        its corners: `inside` the body at all four, where the edge's alpha and the rim's band are
-        exactly 1 and 0 (the same pixels as the general case, a third fewer operations), else with
-        the water's edge and its rim over the background."""
+    def _wet_cells(self, i):
+        """The cells of column i that may hold water: between the lowest and highest node of its two
+        node columns whose coverage can draw it (from `_nodes`), and one more below."""
+        j_lo = ti.max(ti.min(self.wet_lo[i], self.wet_lo[i + 1]) - 1, 0)
+        j_hi = ti.min(ti.max(self.wet_hi[i], self.wet_hi[i + 1]), self.nodes[1] - 2)
+        return j_lo, j_hi
+
+    @ti.func
+    def _cell(self, out: ti.template(), i, j):
+        """Cell (i, j)'s pixels, the water interpolated from its four corners: inside the body at all
+        four, where the edge's alpha and the rim's band are exactly 1 and 0 (the same pixels as the
+        general case, a third fewer operations), or with the water's edge and its rim over the
+        background; nothing where no corner's coverage can draw water."""
+        a00, a10 = self.attr[i, j], self.attr[i + 1, j]
+        a01, a11 = self.attr[i, j + 1], self.attr[i + 1, j + 1]
+        lowest = ti.min(ti.min(a00[0], a10[0]), ti.min(a01[0], a11[0]))
+        if lowest > INSIDE:
+            self._cell_pixels(out, i, j, a00, a10, a01, a11, True)
+        elif ti.max(ti.max(a00[0], a10[0]), ti.max(a01[0], a11[0])) > EDGE[0]:
+            self._cell_pixels(out, i, j, a00, a10, a01, a11, False)
+
+    @ti.func
+    def _cell_pixels(self, out: ti.template(), i, j, a00, a10, a01, a11, inside: ti.template()):
+        """The pixels of cell (i, j) (columns cell_x[i] .. cell_x[i + 1] − 1, rows cell_y[j] ..
+        cell_y[j + 1] − 1, y up), `inside` the body or at its edge."""
         r = self.renderer
-        for col in range(c0, c1):
+        y0, y1 = self.cell_y[j], self.cell_y[j + 1]
+        for col in range(self.cell_x[i], self.cell_x[i + 1]):
             fx = self.col_frac[col]
             bottom, top = a00 * (1 - fx) + a10 * fx, a01 * (1 - fx) + a11 * fx
             for y in range(y0, y1):
