@@ -143,7 +143,7 @@ class Water2D:
         for i, j in src:
             total = ti.Vector.zero(ti.f32, 6)
             m = i if ti.static(axis == 0) else j
-            if 2 <= m < src.shape[axis] - 2:  # all five taps on the grid: no tests (2x faster)
+            if 2 <= m < src.shape[axis] - 2:  # all five taps on the grid: no tests (1.5x faster)
                 for k, w in ti.static(zip(range(-2, 3), (1.0, 4.0, 6.0, 4.0, 1.0))):
                     total += w / 16.0 * src[i + (k if axis == 0 else 0), j + (k if axis == 1 else 0)]
             else:
