@@ -497,14 +497,14 @@ def test_a_frame_drawn_over_the_last_one_is_the_frame_drawn_afresh():
     raw["obstacle"] = [{"shape": "sphere", "center": [0.7, 0.2, 0.2], "radius": 0.08}]
     sim = simulation(raw)
     shown = SoftwareRenderer(sim, 320, 180, "none")
-    afresh = SoftwareRenderer(sim, 320, 180, "none", view=shown.view)
 
     def frame(steps=40):
         sim.advance(steps)  # the column collapses: particles leave tiles, enter others
         shown.draw()
-        afresh.signature = None  # every tile drawn, as by a new renderer
-        afresh.draw()
-        return shown.to_display().copy(), afresh.to_display()
+        over = shown.to_display().copy()
+        shown.signature = None  # the same state again, every tile drawn, as by a new renderer
+        shown.draw()
+        return over, shown.to_display()
 
     for k in range(4):
         if k == 2:
