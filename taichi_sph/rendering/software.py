@@ -213,14 +213,14 @@ class SoftwareRenderer:
         footprint, with atomics per pixel (one thread per tile also lost fragments of tiles holding
         thousands of particles on lavapipe's Vulkan)."""
         if self.tiled:
-            # The surface style too: it shades only pixels a particle covers now, in tiles drawn
-            # now, so a tile without particles now or when last drawn is as it was (the 3D surface
-            # frame 44.3 -> 42.5 ms on one thread, when every tile was drawn and copied).
             self._bin_count()
             total = int(self.tile_start[self.tiles])
             if total > self.bins.shape[0]:  # a close camera: big spheres cover many tiles
                 self.bins = ti.field(ti.i32, max(total, 2 * self.bins.shape[0]))
             self._bin_fill(self.bins)
+            # The surface style too: it shades only pixels a particle covers now, in tiles drawn
+            # now, so a tile without particles now or when last drawn is as it was (the 3D surface
+            # frame 44.3 -> 42.5 ms on one thread, when every tile was drawn and copied).
             self._draw_tiles(self.bins, far, self._redraw_all(), spheres, self.frame)
         else:
             self._splat_depth(far)

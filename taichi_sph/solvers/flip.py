@@ -135,10 +135,12 @@ GAP = 0.95  # of Δx: the separation parts pairs closer than this
 
 
 @ti.pyfunc
-def whole_launches(sweeps):
-    """`sweeps` rounded up to whole launches of SWEEPS_PER_LAUNCH, at least one (in Python or in a
-    kernel)."""
-    return ((ti.max(sweeps, 1) + SWEEPS_PER_LAUNCH - 1) // SWEEPS_PER_LAUNCH) * SWEEPS_PER_LAUNCH
+def step_sweeps(iterations, cold):
+    """A step's sweeps, in Python or in a kernel: `iterations`, COLD_START times as many where `cold`
+    (0 or 1: the first step after a reset), rounded up to whole launches of SWEEPS_PER_LAUNCH, at
+    least one."""
+    sweeps = ti.max(iterations * (1 + (COLD_START - 1) * cold), 1)
+    return ((sweeps + SWEEPS_PER_LAUNCH - 1) // SWEEPS_PER_LAUNCH) * SWEEPS_PER_LAUNCH
 
 
 @ti.data_oriented
@@ -680,7 +682,7 @@ class FLIP(Solver):
         # first step then compiled in 12.3 s instead of 6.7 (this: 7.1 s; the grid half with the
         # solves: 1.06-1.07x, 7.3-8.1 s). The sweeps are counted here: read from Python, the field
         # cost 16 us a step.
-        self.cpu_solves(whole_launches(self.iterations[None] * ti.select(cold, COLD_START, 1)))
+        self.cpu_solves(step_sweeps(self.iterations[None], cold))
         self.to_particles()
 
     def step(self):
@@ -694,7 +696,7 @@ class FLIP(Solver):
         if self.serial:
             self._solve_to_particles(cold)
             return
-        sweeps = int(whole_launches(int(self.iterations[None]) * (COLD_START if cold else 1)))
+        sweeps = int(step_sweeps(int(self.iterations[None]), int(cold)))
         self.solve(self.pressure, self.rhs, sweeps, positive=True)
         # The drift's potential has both signs; its source is local: a launch's sweeps resolve it.
         self.solve(self.spread, self.rhs_spread, SWEEPS_PER_LAUNCH, positive=False)
